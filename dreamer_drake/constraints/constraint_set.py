@@ -1,0 +1,84 @@
+"""The stack J_c of the active constraints (paper section 3: 1 wire + 3 rolling +
+3 normal rows = 7 x 19 when all are on). Any constraint can be switched off and on at
+run time, e.g. when a wheel loses contact; J_c then has fewer rows."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dreamer_drake.constraints.constraint import Constraint, ConstraintRows
+from dreamer_drake.constraints.wheel_contact import WheelContactPoint
+from dreamer_drake.constraints.wheel_normal import WheelNormalConstraint
+from dreamer_drake.constraints.wheel_rolling import WheelRollingConstraint
+from dreamer_drake.constraints.wire import WireConstraint
+from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+
+
+class ContactKinematics:
+    """The wheels' contact kinematics at one state, each wheel evaluated once, on demand."""
+
+    def __init__(self, wheels, context, terrain_normals, v):
+        self._wheels = wheels
+        self._context = context
+        self._normals = np.asarray(terrain_normals, float).reshape(len(wheels), 3)
+        self._v = v
+        self._cache = {}
+
+    def wheel(self, i):
+        if i not in self._cache:
+            self._cache[i] = self._wheels[i].Evaluate(self._context, self._normals[i], self._v)
+        return self._cache[i]
+
+
+@dataclass
+class StackedConstraints:
+    J: np.ndarray  # (m, nv)
+    Jdot_v: np.ndarray  # (m,)
+    names: list  # the row names, in order
+    kinematics: ContactKinematics
+
+
+class ConstraintSet:
+    def __init__(self, model, constraints: list[Constraint]):
+        names = [c.name for c in constraints]
+        if len(set(names)) != len(names):
+            raise ValueError(f"constraint names must be unique, got {names}")
+        self._model = model
+        self._constraints = list(constraints)
+        self._active = {n: True for n in names}
+        self._wheels = [WheelContactPoint(model, i) for i in range(len(WHEEL_JOINTS))]
+
+    @property
+    def names(self) -> list:
+        return [c.name for c in self._constraints]
+
+    def active_names(self) -> list:
+        return [c.name for c in self._constraints if self._active[c.name]]
+
+    def SetActive(self, name: str, active: bool) -> None:
+        if name not in self._active:
+            raise KeyError(f"unknown constraint '{name}'; constraints are {self.names}")
+        self._active[name] = bool(active)
+
+    def IsActive(self, name: str) -> bool:
+        return self._active[name]
+
+    def Calc(self, context, terrain_normals) -> StackedConstraints:
+        """Rows of the active constraints at the control plant's state in `context`."""
+        v = self._model.plant.GetVelocities(context)
+        kin = ContactKinematics(self._wheels, context, terrain_normals, v)
+        rows = [(c.name, c.Calc(kin)) for c in self._constraints if self._active[c.name]]
+        nv = self._model.nv
+        if not rows:
+            return StackedConstraints(np.zeros((0, nv)), np.zeros(0), [], kin)
+        return StackedConstraints(np.vstack([r.J for _, r in rows]),
+                                  np.concatenate([r.Jdot_v for _, r in rows]),
+                                  [n for n, _ in rows], kin)
+
+
+def MakeDreamerConstraints(model) -> ConstraintSet:
+    """The paper's 7 rows: wire, three rolling, three normal."""
+    wheels = range(len(WHEEL_JOINTS))
+    return ConstraintSet(model, [WireConstraint(model)]
+                         + [WheelRollingConstraint(i) for i in wheels]
+                         + [WheelNormalConstraint(i) for i in wheels])

@@ -1,0 +1,88 @@
+"""Kinematics of an omni wheel's ground contact (DESIGN.md section 3).
+
+For wheel i with centre C, axle unit vector a (the wheel frame's z axis, in world),
+radius R and terrain normal n (unit, in world):
+  s = n - (n.a) a,   ĉ = s / |s|,    contact point c = C - R ĉ,
+  rolling direction u = (a x n) / |a x n|.
+The rolling constraint is u^T v_m = 0 with v_m the velocity of the wheel's material
+point at c; the normal constraint is n^T v_C = 0. Their J̇v terms are the exact time
+derivatives of u(q)^T J_m(q) v and n^T J_C(q) v at fixed v (n is a terrain property,
+constant in time):
+  d/dt(u^T v_m) = u̇^T v_m + u^T (a_C - R α x ĉ - R ω x ĉ̇),
+where, at v̇ = 0, a_C - R α x ĉ = bias_m - ω x (ω x (c - C)) and bias_m is Drake's
+bias acceleration of the material point at c. With ȧ = ω x a:
+  ṡ = -(n.ȧ) a - (n.a) ȧ,  ĉ̇ = (I - ĉĉ^T) ṡ / |s|,  u̇ = (I - uu^T)(ȧ x n) / |a x n|.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+
+
+@dataclass
+class WheelContactKinematics:
+    centre: np.ndarray  # C, world
+    axle: np.ndarray  # a, world
+    normal: np.ndarray  # n, world
+    contact: np.ndarray  # c, world
+    rolling_dir: np.ndarray  # u, world
+    J_centre: np.ndarray  # (3, nv) translational Jacobian of C
+    J_contact: np.ndarray  # (3, nv) of the wheel's material point at c
+    rolling_Jdot_v: float  # d/dt(u^T J_contact) v
+    normal_Jdot_v: float  # n^T bias of C
+
+
+def _unit(x, what):
+    norm = np.linalg.norm(x)
+    if not norm > 1e-9:
+        raise ValueError(f"degenerate wheel contact geometry: {what} has zero length")
+    return x / norm, norm
+
+
+class WheelContactPoint:
+    """Evaluates WheelContactKinematics of one wheel of the control model."""
+
+    def __init__(self, model, wheel: int):
+        self.wheel = wheel
+        self.name = WHEEL_JOINTS[wheel]
+        self.body = model.wheel_bodies[wheel]
+        self.frame = self.body.body_frame()
+        self.radius = float(model.wheel_radius[wheel])
+        self._plant = model.plant
+        self._world = model.plant.world_frame()
+
+    def Evaluate(self, context, normal: np.ndarray, v: np.ndarray) -> WheelContactKinematics:
+        plant, W, F = self._plant, self._world, self.frame
+        X_WF = plant.EvalBodyPoseInWorld(context, self.body)
+        R_WF = X_WF.rotation().matrix()
+        C = X_WF.translation()
+        a = R_WF[:, 2]
+        n, _ = _unit(np.asarray(normal, float), "terrain normal")
+        s = n - (n @ a) * a
+        c_hat, s_norm = _unit(s, "normal projected on the wheel plane (axle parallel to the normal)")
+        w = np.cross(a, n)
+        u, w_norm = _unit(w, "axle x normal")
+        c = C - self.radius * c_hat
+        p_F = np.column_stack([np.zeros(3), R_WF.T @ (c - C)])  # centre, contact in F
+        J = plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, F, p_F, W, W)  # (6, nv): rows C then c
+        bias = plant.CalcBiasTranslationalAcceleration(
+            context, JacobianWrtVariable.kV, F, p_F, W, W)  # (3, 2)
+        J_C, J_c = J[:3], J[3:]
+        omega = plant.EvalBodySpatialVelocityInWorld(context, self.body).rotational()
+        v_m = J_c @ v
+        r = c - C
+        a_dot = np.cross(omega, a)
+        s_dot = -(n @ a_dot) * a - (n @ a) * a_dot
+        c_hat_dot = (s_dot - c_hat * (c_hat @ s_dot)) / s_norm
+        w_dot = np.cross(a_dot, n)
+        u_dot = (w_dot - u * (u @ w_dot)) / w_norm
+        acc = bias[:, 1] - np.cross(omega, np.cross(omega, r)) \
+            - self.radius * np.cross(omega, c_hat_dot)
+        return WheelContactKinematics(
+            C, a, n, c, u, J_C, J_c,
+            rolling_Jdot_v=float(u_dot @ v_m + u @ acc),
+            normal_Jdot_v=float(n @ bias[:, 0]))

@@ -1,0 +1,94 @@
+"""Constraint-consistent dynamics (Sentis, Petersen, Philippsen 2013, Table 1, Appendix).
+
+The paper's model, in Drake's terms:
+    A qdd + b + g + J_c^T lambda_c = U^T tau,      J_c qdd + J̇_c v = 0,
+with A = M(q), b = C(q,v) v (CalcBiasTerm), g = -CalcGravityGeneralizedForces (the
+paper's sign), U the actuation matrix. Eliminating lambda_c:
+    Lambda_c = (J_c A^-1 J_c^T)^-1,  Jbar_c = A^-1 J_c^T Lambda_c,  N_c = I - Jbar_c J_c,
+    qdd = A^-1 N_c^T (U^T tau - b - g) - A^-1 J_c^T Lambda_c J̇_c v
+        = UNbar phi* tau + qdd0,
+    phi* = (U N_c) A^-1 (U N_c)^T,   UNbar = A^-1 (U N_c)^T phi*^+,
+    qdd0 = -A^-1 (N_c^T (b + g) + J_c^T Lambda_c J̇_c v)   (drift, tau = 0).
+UNbar phi* = A^-1 N_c^T U^T on every torque (a torque in the null space of phi* has
+N_c^T U^T tau = 0), so the second form is exact also when phi* is singular.
+
+Robust to a rank-deficient J_c (dependent rows, or a wheel switched off): the
+inverses of positive semi-definite matrices are pseudo-inverses by eigen-decomposition
+with a relative threshold, which keeps N_c a projector and lambda_c finite.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+RELATIVE_RANK_TOL = 1e-10
+
+
+def pinv_psd(S: np.ndarray, rel_tol: float = RELATIVE_RANK_TOL):
+    """Pseudo-inverse of a symmetric positive semi-definite matrix and its rank: the
+    eigenvalues below rel_tol * the largest are treated as zero."""
+    if S.size == 0:
+        return S.copy(), 0
+    w, V = np.linalg.eigh(0.5 * (S + S.T))
+    cut = rel_tol * max(w[-1], 0.0)
+    keep = w > cut
+    if not np.any(keep):
+        return np.zeros_like(S), 0
+    Vk = V[:, keep]
+    return (Vk / w[keep]) @ Vk.T, int(np.count_nonzero(keep))
+
+
+@dataclass
+class ConstrainedDynamics:
+    A: np.ndarray  # mass matrix (nv, nv)
+    A_inv: np.ndarray
+    b: np.ndarray  # Coriolis and centrifugal, C(q,v) v
+    g: np.ndarray  # gravity with the paper's sign (A qdd + b + g = ...)
+    J_c: np.ndarray  # (m, nv)
+    Jdot_c_v: np.ndarray  # (m,)
+    U: np.ndarray  # (nu, nv)
+    Lambda_c: np.ndarray  # (m, m)
+    Jbar_c: np.ndarray  # (nv, m), dynamically consistent generalized inverse
+    N_c: np.ndarray  # (nv, nv), constraint null-space projector
+    constraint_rank: int
+    phi_star: np.ndarray  # (nu, nu)
+    phi_star_pinv: np.ndarray
+    phi_star_rank: int
+    UNbar: np.ndarray  # (nv, nu)
+    qdd0: np.ndarray  # (nv,) drift acceleration at tau = 0
+
+    def Accelerations(self, tau: np.ndarray) -> np.ndarray:
+        """The model's constrained accelerations for motor torques tau (nu)."""
+        return self.UNbar @ (self.phi_star @ tau) + self.qdd0
+
+    def ConstraintForces(self, tau: np.ndarray) -> np.ndarray:
+        """lambda_c for motor torques tau: from A qdd + b + g + J_c^T lambda = U^T tau."""
+        return self.Lambda_c @ (self.J_c @ self.A_inv @ (self.U.T @ tau - self.b - self.g)
+                                + self.Jdot_c_v)
+
+
+def CalcConstrainedDynamics(plant, context, U, J_c, Jdot_c_v) -> ConstrainedDynamics:
+    """All operators at the plant's state in `context` for the given constraint rows."""
+    A = plant.CalcMassMatrix(context)
+    b = plant.CalcBiasTerm(context)
+    g = -plant.CalcGravityGeneralizedForces(context)
+    nv = A.shape[0]
+    A_inv = scipy.linalg.cho_solve(scipy.linalg.cho_factor(A), np.eye(nv))
+    A_inv = 0.5 * (A_inv + A_inv.T)
+    if J_c.shape[0]:
+        Lambda_c, rank_c = pinv_psd(J_c @ A_inv @ J_c.T)
+        Jbar_c = A_inv @ J_c.T @ Lambda_c
+        N_c = np.eye(nv) - Jbar_c @ J_c
+    else:
+        Lambda_c, rank_c = np.zeros((0, 0)), 0
+        Jbar_c = np.zeros((nv, 0))
+        N_c = np.eye(nv)
+    UN = U @ N_c
+    phi_star = UN @ A_inv @ UN.T
+    phi_star = 0.5 * (phi_star + phi_star.T)
+    phi_star_pinv, rank_phi = pinv_psd(phi_star)
+    UNbar = A_inv @ UN.T @ phi_star_pinv
+    qdd0 = -A_inv @ (N_c.T @ (b + g) + J_c.T @ (Lambda_c @ Jdot_c_v))
+    return ConstrainedDynamics(A, A_inv, b, g, J_c, Jdot_c_v, U, Lambda_c, Jbar_c, N_c,
+                               rank_c, phi_star, phi_star_pinv, rank_phi, UNbar, qdd0)

@@ -1,0 +1,143 @@
+"""The simulated Dreamer: dreamer.urdf + passive omni rollers + the hip-thorax wire as a
+coupler constraint, on a discrete MultibodyPlant with the SAP solver, on a terrain."""
+
+from dataclasses import dataclass, field
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from dreamer_drake.model.control_model import standing_positions
+from dreamer_drake.model.omni_rollers import AddOmniRollers, OmniRollerConfig, hub_inertia
+from dreamer_drake.model.paths import dreamer_urdf_path
+from dreamer_drake.model.robot_indices import BASE_BODY, WHEEL_JOINTS, WIRE, RobotIndices
+from dreamer_drake.model.terrain import AddTerrain, Terrain, TerrainConfig
+from dreamer_drake.model.urdf_facts import read_wheels
+
+
+def default_plant_config() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(time_step=0.001, discrete_contact_approximation="sap",
+                                contact_model="point")
+
+
+@dataclass
+class SimulatedPlantConfig:
+    # Drake's plant settings; SAP is required by the wire's coupler constraint.
+    plant: MultibodyPlantConfig = field(default_factory=default_plant_config)
+    rollers: OmniRollerConfig = field(default_factory=OmniRollerConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+
+
+@dataclass
+class SimulatedPlant:
+    plant: object
+    scene_graph: object
+    model_instance: object
+    indices: RobotIndices
+    terrain: Terrain
+    wheel_radius: float
+    rollers: list  # per wheel, the roller bodies
+
+    def StandingPositions(self, x=0.0, y=0.0, yaw=0.0, joints=None) -> np.ndarray:
+        """q with the robot standing on the terrain at ground point (x, y), heading yaw."""
+        return standing_positions(self.plant, self.model_instance, self.indices,
+                                  self.terrain_pose(x, y, yaw), joints)
+
+    def terrain_pose(self, x, y, yaw) -> RigidTransform:
+        n = self.terrain.normal(x, y)
+        z = self.terrain.height(x, y)
+        tilt = math.atan2(-n[0], n[2])  # ramp rising along +x
+        R = RotationMatrix.MakeYRotation(-tilt) @ RotationMatrix.MakeZRotation(yaw)
+        return RigidTransform(R, [x, y, z])
+
+
+def _sim_urdf_text(urdf_path, rollers: OmniRollerConfig) -> tuple[str, float]:
+    """dreamer.urdf with each wheel link's inertial reduced to the hub's (the rollers
+    carry the rest), so the simulated robot has the same mass as the control model."""
+    wheels = read_wheels(urdf_path)
+    tree = ET.parse(urdf_path)
+    links = {link.get("name"): link for link in tree.getroot().findall("link")}
+    radius = None
+    for name, w in wheels.items():
+        rollers.Validate(w.radius, where=f"rollers (wheel {name})")
+        m_h, I_h = hub_inertia(w.mass, w.inertia_diag, rollers, w.radius,
+                               where=f"rollers (wheel {name})")
+        inertial = links[w.link].find("inertial")
+        inertial.find("mass").set("value", repr(m_h))
+        inertia = inertial.find("inertia")
+        for key, value in zip(("ixx", "iyy", "izz"), I_h):
+            inertia.set(key, repr(float(value)))
+        radius = w.radius
+    return ET.tostring(tree.getroot(), encoding="unicode"), radius
+
+
+class TiltTrajectory(LeafSystem):
+    """Desired [angle, rate] of the tilting platform: A s(t) sin(2 pi (t - t0) / T), with
+    s a smoothstep from 0 to 1 over the first period (no jump in angle or rate)."""
+
+    def __init__(self, amplitude_rad, period_s, start_s):
+        super().__init__()
+        self._A, self._T, self._t0 = amplitude_rad, period_s, start_s
+        self.DeclareVectorOutputPort("desired_state", 2, self._calc)
+
+    def angle(self, t):
+        return self.state_at(t)[0]
+
+    def state_at(self, t):
+        tau = (t - self._t0) / self._T
+        if tau <= 0:
+            return np.zeros(2)
+        w = 2 * math.pi / self._T
+        if tau < 1:
+            s, ds = 3 * tau ** 2 - 2 * tau ** 3, (6 * tau - 6 * tau ** 2) / self._T
+        else:
+            s, ds = 1.0, 0.0
+        ph = w * (t - self._t0)
+        return self._A * np.array([s * math.sin(ph), ds * math.sin(ph) + s * w * math.cos(ph)])
+
+    def _calc(self, context, output):
+        output.SetFromVector(self.state_at(context.get_time()))
+
+
+def AddSimulatedDreamer(builder, config: SimulatedPlantConfig | None = None,
+                        urdf_path=None) -> SimulatedPlant:
+    """Adds plant + scene graph with Dreamer, rollers, wire and terrain to `builder`."""
+    config = config or SimulatedPlantConfig()
+    config.terrain.Validate()
+    if config.plant.discrete_contact_approximation != "sap" or not config.plant.time_step > 0:
+        raise ValueError("plant: the wire's coupler constraint needs a discrete plant "
+                         "(time_step > 0) with discrete_contact_approximation 'sap'; got "
+                         f"time_step={config.plant.time_step}, "
+                         f"discrete_contact_approximation='{config.plant.discrete_contact_approximation}'")
+    urdf_path = urdf_path or dreamer_urdf_path()
+    plant, scene_graph = AddMultibodyPlant(config.plant, builder)
+    text, wheel_radius = _sim_urdf_text(urdf_path, config.rollers)
+    (instance,) = Parser(plant).AddModelsFromString(text, "urdf")
+    rollers = [AddOmniRollers(plant, plant.GetJointByName(n, instance).child_body(),
+                              wheel_radius, config.rollers, config.terrain.friction)
+               for n in WHEEL_JOINTS]
+    hip, thorax = (plant.GetJointByName(n, instance) for n in WIRE)
+    plant.AddCouplerConstraint(joint0=hip, joint1=thorax, gear_ratio=1.0, offset=0.0)
+    terrain = AddTerrain(plant, config.terrain)
+    plant.Finalize()
+    # The robot's own geometries never collide with each other (the rollers overlap
+    # one another and the base column by design).
+    robot = plant.CollectRegisteredGeometries(
+        [plant.get_body(b) for b in plant.GetBodyIndices(instance)])
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(robot))
+    if terrain.tilt_instance is not None:
+        t = config.terrain.tilt
+        trajectory = builder.AddSystem(TiltTrajectory(
+            math.radians(t.amplitude_deg), t.period_s, t.start_s))
+        trajectory.set_name("tilt_trajectory")
+        builder.Connect(trajectory.get_output_port(),
+                        plant.get_desired_state_input_port(terrain.tilt_instance))
+        terrain.tilt_trajectory = trajectory
+    indices = RobotIndices.FromPlant(plant, instance)
+    return SimulatedPlant(plant, scene_graph, instance, indices, terrain, wheel_radius, rollers)
