@@ -20,6 +20,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+from dreamer_drake.vec3 import cross
 
 
 @dataclass
@@ -63,7 +64,7 @@ class WheelContactPoint:
         n, _ = _unit(np.asarray(normal, float), "terrain normal")
         s = n - (n @ a) * a
         c_hat, s_norm = _unit(s, "normal projected on the wheel plane (axle parallel to the normal)")
-        w = np.cross(a, n)
+        w = cross(a, n)
         u, w_norm = _unit(w, "axle x normal")
         c = C - self.radius * c_hat
         p_F = np.column_stack([np.zeros(3), R_WF.T @ (c - C)])  # centre, contact in F
@@ -75,13 +76,13 @@ class WheelContactPoint:
         omega = plant.EvalBodySpatialVelocityInWorld(context, self.body).rotational()
         v_m = J_c @ v
         r = c - C
-        a_dot = np.cross(omega, a)
+        a_dot = cross(omega, a)
         s_dot = -(n @ a_dot) * a - (n @ a) * a_dot
         c_hat_dot = (s_dot - c_hat * (c_hat @ s_dot)) / s_norm
-        w_dot = np.cross(a_dot, n)
+        w_dot = cross(a_dot, n)
         u_dot = (w_dot - u * (u @ w_dot)) / w_norm
-        acc = bias[:, 1] - np.cross(omega, np.cross(omega, r)) \
-            - self.radius * np.cross(omega, c_hat_dot)
+        acc = bias[:, 1] - cross(omega, cross(omega, r)) \
+            - self.radius * cross(omega, c_hat_dot)
         return WheelContactKinematics(
             C, a, n, c, u, J_C, J_c,
             rolling_Jdot_v=float(u_dot @ v_m + u @ acc),

@@ -1,0 +1,245 @@
+"""Algorithm 1 of Sentis, Petersen and Philippsen (2013): prioritized whole-body
+compliant control under the wheel and wire constraints (DESIGN.md section 4).
+
+Per tick, with the constrained-dynamics operators (dynamics/constrained_dynamics.py):
+for each level k (task Jacobian J_k, drift a_k = J_k qdd0 + J̇_k v):
+    G_k = J_k UNbar,             xdd_k = G_k phi* tau + a_k
+    J*_k = G_k N*_k,             N*_0 = I (12 x 12)
+    Lambda*_k = (J*_k phi* J*_k^T)^+      (truncated SVD, the level's threshold)
+    tau_k = J*_k^T Lambda*_k (u_k - a_k - G_k phi* tau_{<k})
+    N*_{k+1} = N*_k - Jbar*_k J*_k,      Jbar*_k = phi* J*_k^T Lambda*_k
+tau = sum_k tau_k compensates gravity, Coriolis and the constraint terms in every
+task direction, and the torques of the levels above.
+
+This module is pure computation (no Drake system); controller/whole_body_controller.py
+wraps it in a LeafSystem.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.controller.posture_law import (
+    ProjectorHistory, controllable_projector, weighted_posture_command)
+from dreamer_drake.controller.torque_limits import limit_by_priority
+from dreamer_drake.dynamics import CalcConstrainedDynamics
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
+from dreamer_drake.tasks import PostureTask, TickData
+
+# A level is feasible when nothing was truncated and the model predicts it gets the
+# commanded acceleration: |xdd_pred - u| <= FEASIBLE_RTOL (|u| + 1e-3).
+FEASIBLE_RTOL = 1e-3
+
+
+@dataclass
+class LevelStatus:
+    name: str
+    dim: int
+    error_norm: float  # |e| of the level's tasks (stacked)
+    rank: int  # rank kept in Lambda*^-1 (dim when nothing was truncated)
+    sigma_min: float  # smallest singular value of Lambda*^-1 = J* phi* J*^T
+    feasible: bool
+    torque_scale: float = 1.0  # alpha_k of the torque limiter (1: not limited)
+
+
+@dataclass
+class ControlStatus:
+    t: float = 0.0
+    valid: bool = True  # False: the input was unusable and the safe torque was sent
+    fault: str = ""
+    levels: list = field(default_factory=list)
+    saturated: bool = False  # the torque limiter acted
+    clipped: bool = False  # even the first level alone exceeded the limits
+
+    def level(self, name: str) -> LevelStatus:
+        for s in self.levels:
+            if s.name == name:
+                return s
+        raise KeyError(f"no level '{name}' in the status; levels are {[s.name for s in self.levels]}")
+
+
+@dataclass
+class ControlResult:
+    tau: np.ndarray  # (12,) motor torques, ACTUATED_JOINTS order
+    status: ControlStatus
+    dynamics: object = None  # ConstrainedDynamics of the tick (None on a fault)
+    level_torques: list = field(default_factory=list)
+    commands: list = field(default_factory=list)  # u_k per level
+    jacobians: list = field(default_factory=list)  # J_k per level
+    drifts: list = field(default_factory=list)  # J̇_k v per level
+
+    def PredictedAccelerations(self) -> np.ndarray:
+        """The control model's constrained accelerations under tau."""
+        return self.dynamics.Accelerations(self.tau)
+
+
+@dataclass
+class ControllerMemory:
+    """What the controller carries from tick to tick (the posture law's P history)."""
+    projectors: dict = field(default_factory=dict)
+
+
+class WholeBodyControl:
+    """Computes the 12 motor torques for a state, terrain normals and a skill."""
+
+    def __init__(self, model, *, wheel_damping: float = 2.0, projector_filter_tau: float = 0.01,
+                 apply_torque_limits: bool = True):
+        self.model = model
+        self.constraints = MakeDreamerConstraints(model)
+        self.limits = model.indices.effort_limits.copy()
+        self.wheel_damping = wheel_damping  # N m s/rad, used by the safe output
+        self.projector_filter_tau = projector_filter_tau
+        self.apply_torque_limits = apply_torque_limits
+        self._wheel_v = model.indices.v_indices(WHEEL_JOINTS)
+        n = len(ACTUATED_JOINTS)
+        self._nu = n
+
+    # ---------------------------------------------------------------------------
+    def SafeTorque(self, v) -> np.ndarray:
+        """Zero torque on every motor, viscous damping on the wheels (so a moving base
+        slows down instead of coasting); the upper body goes limp: gravity compensation
+        would need a state we do not trust."""
+        tau = np.zeros(self._nu)
+        v = np.asarray(v, float).reshape(-1)
+        if v.shape == (self.model.nv,):
+            w = v[self._wheel_v]
+            tau[:3] = np.where(np.isfinite(w), -self.wheel_damping * w, 0.0)
+        return np.clip(tau, -self.limits, self.limits)
+
+    def _fault(self, t, v, message) -> ControlResult:
+        return ControlResult(self.SafeTorque(v), ControlStatus(t=t, valid=False, fault=message))
+
+    def Compute(self, q, v, terrain_normals, skill, t: float = 0.0,
+                memory: ControllerMemory | None = None) -> ControlResult:
+        """Never raises on bad input: a non-finite or malformed input gives the safe
+        torque and a status with valid=False and the reason."""
+        q = np.asarray(q, float).reshape(-1)
+        v = np.asarray(v, float).reshape(-1)
+        normals = np.asarray(terrain_normals, float).reshape(-1)
+        m = self.model
+        if q.shape != (m.nq,) or v.shape != (m.nv,):
+            return self._fault(t, v, f"state has {q.size}+{v.size} values, needs {m.nq}+{m.nv}")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            return self._fault(t, v, "non-finite state")
+        if normals.shape != (9,) or not np.all(np.isfinite(normals)):
+            return self._fault(t, v, "terrain normals must be 9 finite values")
+        normals = normals.reshape(3, 3)
+        nn = np.linalg.norm(normals, axis=1)
+        if np.any(nn < 0.5):
+            return self._fault(t, v, "a terrain normal has (near) zero length")
+        quat = q[m.indices.base_q[:4]]
+        qn = np.linalg.norm(quat)
+        if not qn > 0.5:
+            return self._fault(t, v, f"base quaternion has norm {qn:.3g}")
+        q = q.copy()
+        q[m.indices.base_q[:4]] = quat / qn
+        if skill is None or not getattr(skill, "levels", None):
+            return self._fault(t, v, "no skill (empty task hierarchy)")
+        try:
+            result = self._Compute(q, v, normals / nn[:, None], skill, t,
+                                   memory if memory is not None else ControllerMemory())
+        except Exception as e:  # a controller must not throw into the simulator
+            return self._fault(t, v, f"{type(e).__name__}: {e}")
+        if not np.all(np.isfinite(result.tau)):
+            return self._fault(t, v, "non-finite torque computed")
+        return result
+
+    # ---------------------------------------------------------------------------
+    def _Compute(self, q, v, normals, skill, t, memory) -> ControlResult:
+        m = self.model
+        m.SetState(q, v)
+        for name in self.constraints.names:
+            self.constraints.SetActive(name, name not in skill.inactive_constraints)
+        rows = self.constraints.Calc(m.context, normals)
+        dyn = CalcConstrainedDynamics(m.plant, m.context, m.U, rows.J, rows.Jdot_v)
+        tick = TickData(m, m.context, t, v, rows.kinematics)
+        phi, UNbar = dyn.phi_star, dyn.UNbar
+        N_star = np.eye(self._nu)
+        tau = np.zeros(self._nu)
+        result = ControlResult(tau, ControlStatus(t=t), dyn)
+        for level in skill.levels:
+            kins = [task.Kinematics(tick) for task in level.tasks]
+            J = np.vstack([k.J for k in kins])
+            Jdot_v = np.concatenate([k.Jdot_v for k in kins])
+            a = J @ dyn.qdd0 + Jdot_v
+            G = J @ UNbar
+            J_star = G @ N_star
+            M_inv = J_star @ phi @ J_star.T  # Lambda*^-1
+            Uw, s, _ = np.linalg.svd(0.5 * (M_inv + M_inv.T))
+            thresholds = np.concatenate([np.full(task.dim, task.svd_threshold)
+                                         for task in level.tasks])
+            # One threshold per level: the largest of its tasks' (a stacked level
+            # is as well-conditioned as its worst task needs).
+            keep = s > thresholds.max()
+            Uk = Uw[:, keep]
+            Lambda = (Uk / s[keep]) @ Uk.T
+            posture = (len(level.tasks) == 1 and isinstance(level.tasks[0], PostureTask))
+            correction = a + G @ (phi @ tau)  # what the task gets at zero level torque
+            if posture:
+                u, e, tau_k = self._PostureTorque(level.tasks[0], kins[0], tick, skill,
+                                                  memory, M_inv, J_star, Lambda, correction,
+                                                  N_star)
+            else:
+                cmds = [task.Command(tick, k) for task, k in zip(level.tasks, kins)]
+                u = np.concatenate([c[0] for c in cmds])
+                e = np.concatenate([c[1] for c in cmds])
+                tau_k = J_star.T @ (Lambda @ (u - correction))
+            tau = tau + tau_k
+            xdd = G @ (phi @ tau) + a
+            rank = int(np.count_nonzero(keep))
+            feasible = rank == J.shape[0] and \
+                np.linalg.norm(xdd - u) <= FEASIBLE_RTOL * (np.linalg.norm(u) + 1e-3)
+            result.status.levels.append(LevelStatus(
+                level.name, J.shape[0], float(np.linalg.norm(e)), rank, float(s[-1]),
+                bool(feasible)))
+            result.level_torques.append(tau_k)
+            result.commands.append(u)
+            result.jacobians.append(J)
+            result.drifts.append(Jdot_v)
+            J_bar = phi @ J_star.T @ Lambda
+            N_star = N_star - J_bar @ J_star
+        if self.apply_torque_limits:
+            tau, alphas, clipped = limit_by_priority(result.level_torques, self.limits)
+            for st, alpha in zip(result.status.levels, alphas):
+                st.torque_scale = float(alpha)
+                if alpha < 1.0:
+                    st.feasible = False
+            result.status.saturated = bool(np.any(alphas < 1.0))
+            result.status.clipped = clipped
+        result.tau = tau
+        return result
+
+    def _PostureTorque(self, task, kin, tick, skill, memory, M_inv, J_star, Lambda,
+                       correction, N_star):
+        goal = task.GoalAt(tick)
+        eps = kin.x - goal.position(tick.t)
+        eps_dot = kin.xd - goal.velocity(tick.t)
+        xdd_goal = goal.acceleration(tick.t)
+        kp, kv = task.kp, task.kd
+        if skill.posture_law == "projection":
+            S = self._posture_selection(task)
+            tau_pd = N_star.T @ (S.T @ (-kp * eps - kv * eps_dot))
+            tau_k = J_star.T @ (Lambda @ (xdd_goal - correction)) + tau_pd
+            return -kp * eps - kv * eps_dot + xdd_goal, -eps, tau_k
+        P, rank = controllable_projector(M_inv, task.svd_threshold)
+        with_derivatives = skill.posture_law == "weighted"
+        if with_derivatives:
+            history = memory.projectors.setdefault(task.name, ProjectorHistory())
+            P_dot, P_ddot = history.Update(tick.t, P, rank, self.projector_filter_tau)
+        else:
+            P_dot = P_ddot = None
+        u = weighted_posture_command(P, P_dot, P_ddot, eps, eps_dot, xdd_goal, kp, kv,
+                                     with_derivatives)
+        return u, -eps, J_star.T @ (Lambda @ (u - correction))
+
+    def _posture_selection(self, task) -> np.ndarray:
+        """S (dim x 12): posture joint j -> its motor."""
+        S = np.zeros((task.dim, self._nu))
+        for i, joint in enumerate(task.joints):
+            if joint not in ACTUATED_JOINTS:
+                raise ValueError(f"task '{task.name}': joint '{joint}' has no motor; the "
+                                 "projection law needs actuated posture joints")
+            S[i, ACTUATED_JOINTS.index(joint)] = 1.0
+        return S
