@@ -32,6 +32,18 @@
   - effort limits of the wheels (30 N m) and torso (waist 40 N m, hip 150 N m): the
     sources give only the arm's; the hip must hold the whole upper body (~20 kg at
     ~0.3 m, 50 N m at 50 deg lean) with margin;
+  - CHANGED FROM THE SHEET: the base link's centre of mass is at y = +0.048 m (sheet:
+    +0.0025 m, Trikey base). With the sheet's figure the right arm puts the robot's CoM
+    2.1 cm to the right of the centre of the wheel contacts in the paper's nominal pose
+    (elbow at 90 deg), and the torso has no roll joint: a nonlinear program over the 9
+    upper-body joints (dreamer_drake/analysis/static_pose.py) finds the CoM over the
+    centroid reachable only with the waist twisted ~70 deg and the arm across the chest,
+    which is not how the paper's robot stood. The paper's robot (whose base is not
+    exactly the Trikey base, MODEL_DATA.md) did hold its CoM over the centroid; we take
+    the sheet's own warning that the base's mass distribution is its least certain
+    figure and shift the base's CoM 4.55 cm to the left (batteries and electronics
+    placed to balance the arm) so that the nominal pose is balanced: the same total
+    mass, the lateral CoM of the nominal pose moves from -0.0213 m to 0.0000 m;
   - velocity limits: the sheet's conservative hardware settings for arm and torso;
     wheels 20 rad/s (2 m/s at the rim).
 -->
@@ -47,7 +59,8 @@
   <!-- Frame origin on the ground plane at the base centre, z up, x forward. -->
   <link name="base_link">
     <inertial>
-      <origin xyz="-0.003 0.0025 0.414" rpy="0 0 0"/>
+      <!-- CoM y changed from the sheet's 0.0025 to 0.048: see the header. -->
+      <origin xyz="-0.003 0.048 0.414" rpy="0 0 0"/>
       <mass value="32.7"/>
       <inertia ixx="1.747" ixy="0" ixz="0" iyy="1.747" iyz="0" izz="1.192"/>
     </inertial>

@@ -32,6 +32,7 @@ class WheelContactKinematics:
     rolling_dir: np.ndarray  # u, world
     J_centre: np.ndarray  # (3, nv) translational Jacobian of C
     J_contact: np.ndarray  # (3, nv) of the wheel's material point at c
+    bias_centre: np.ndarray  # J̇_C v, Drake's bias acceleration of C
     rolling_Jdot_v: float  # d/dt(u^T J_contact) v
     normal_Jdot_v: float  # n^T bias of C
 
@@ -84,6 +85,6 @@ class WheelContactPoint:
         acc = bias[:, 1] - cross(omega, cross(omega, r)) \
             - self.radius * cross(omega, c_hat_dot)
         return WheelContactKinematics(
-            C, a, n, c, u, J_C, J_c,
+            C, a, n, c, u, J_C, J_c, bias[:, 0],
             rolling_Jdot_v=float(u_dot @ v_m + u @ acc),
             normal_Jdot_v=float(n @ bias[:, 0]))

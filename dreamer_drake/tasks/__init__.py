@@ -8,6 +8,7 @@ from dreamer_drake.tasks.hand_base_task import HandBaseTask
 from dreamer_drake.tasks.hand_orientation_task import HandOrientationTask
 from dreamer_drake.tasks.posture_task import PostureTask
 from dreamer_drake.tasks.joint_task import JointTask
+from dreamer_drake.tasks.base_task import BaseTask
 
 TASK_TYPES = {
     "com": ComTask,
@@ -16,4 +17,5 @@ TASK_TYPES = {
     "hand_orientation": HandOrientationTask,
     "posture": PostureTask,
     "joint": JointTask,
+    "base": BaseTask,
 }

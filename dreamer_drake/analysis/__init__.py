@@ -1,0 +1,1 @@
+"""Offline analyses on the control model: static optimal poses, limits."""

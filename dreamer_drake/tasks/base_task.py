@@ -1,0 +1,38 @@
+"""Planar base motion (3): the base's world x, y and yaw. With kp = 0 it is a pure
+damping of the base's rolling (goal velocity 0, or a goal trajectory to drive along).
+Not in the paper's hierarchy: we put it below the hand so that the base does not coast
+forever on frictionless simulated wheels after a push (the real wheels' friction does
+that on the robot)."""
+
+import math
+
+import numpy as np
+
+from dreamer_drake.tasks.task import Task, TaskKinematics
+
+
+class BaseTask(Task):
+    dim = 3
+    default_svd_threshold = 1e-5
+
+    def __init__(self, name="base", *, goal=(0.0, 0.0, 0.0), **kwargs):
+        self._J = None
+        super().__init__(name, goal=goal, **kwargs)
+
+    def Kinematics(self, tick):
+        m = tick.model
+        if self._J is None:
+            bv = m.indices.base_v  # [wx wy wz vx vy vz] in world
+            self._J = np.zeros((3, m.nv))
+            self._J[0, bv[3]] = self._J[1, bv[4]] = self._J[2, bv[2]] = 1.0
+        X = m.plant.EvalBodyPoseInWorld(tick.context, m.base_body)
+        R = X.rotation().matrix()
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        p = X.translation()
+        return TaskKinematics(np.array([p[0], p[1], yaw]), self._J @ tick.v, self._J,
+                              np.zeros(3))
+
+    def Error(self, x, x_goal):
+        e = x_goal - x
+        e[2] = math.remainder(e[2], 2 * math.pi)
+        return e
