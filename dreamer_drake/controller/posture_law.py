@@ -59,11 +59,3 @@ def weighted_posture_command(P, P_dot, P_ddot, eps, eps_dot, xdd_goal, kp, kv,
         PPd = P @ P_dot
         u -= kv * (PPd @ eps) + 2.0 * (PPd @ eps_dot) + P @ ((P_ddot + P_dot @ P_dot) @ eps)
     return u
-
-
-def controllable_projector(M_p: np.ndarray, threshold: float):
-    """P = U_r U_r^T from the SVD of the level's inverse inertia M_p, and r."""
-    U, s, _ = np.linalg.svd(0.5 * (M_p + M_p.T))
-    keep = s > threshold
-    U_r = U[:, keep]
-    return U_r @ U_r.T, int(np.count_nonzero(keep))

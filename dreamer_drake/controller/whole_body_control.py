@@ -16,13 +16,13 @@ wraps it in a LeafSystem.
 """
 
 from dataclasses import dataclass, field
-import math
+import time
 
 import numpy as np
 
 from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.controller.posture_law import (
-    ProjectorHistory, controllable_projector, weighted_posture_command)
+    ProjectorHistory, weighted_posture_command)
 from dreamer_drake.controller.torque_limits import limit_by_priority
 from dreamer_drake.dynamics import CalcConstrainedDynamics
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
@@ -93,6 +93,8 @@ class WholeBodyControl:
         self.projector_filter_tau = projector_filter_tau
         self.apply_torque_limits = apply_torque_limits
         self._wheel_v = model.indices.v_indices(WHEEL_JOINTS)
+        # Set to a dict to collect per-stage times (s) of the last tick (benchmark).
+        self.timing = None
         n = len(ACTUATED_JOINTS)
         self._nu = n
 
@@ -149,11 +151,21 @@ class WholeBodyControl:
     # ---------------------------------------------------------------------------
     def _Compute(self, q, v, normals, skill, t, memory) -> ControlResult:
         m = self.model
+        timing = self.timing
+        if timing is not None:
+            t0 = time.perf_counter()
         m.SetState(q, v)
         for name in self.constraints.names:
             self.constraints.SetActive(name, name not in skill.inactive_constraints)
         rows = self.constraints.Calc(m.context, normals)
+        if timing is not None:
+            t1 = time.perf_counter()
+            timing["model_and_constraints"] = t1 - t0
         dyn = CalcConstrainedDynamics(m.plant, m.context, m.U, rows.J, rows.Jdot_v)
+        if timing is not None:
+            t2 = time.perf_counter()
+            timing["constrained_dynamics"] = t2 - t1
+            timing["levels"] = []
         tick = TickData(m, m.context, t, v, rows.kinematics)
         phi, UNbar = dyn.phi_star, dyn.UNbar
         N_star = np.eye(self._nu)
@@ -167,7 +179,10 @@ class WholeBodyControl:
             G = J @ UNbar
             J_star = G @ N_star
             M_inv = J_star @ phi @ J_star.T  # Lambda*^-1
-            Uw, s, _ = np.linalg.svd(0.5 * (M_inv + M_inv.T))
+            # Lambda*^-1 is symmetric PSD: its SVD is its eigen-decomposition (eigh is
+            # ~2x cheaper than svd here); sorted descending like singular values.
+            s, Uw = np.linalg.eigh(0.5 * (M_inv + M_inv.T))
+            s, Uw = s[::-1], Uw[:, ::-1]
             thresholds = np.concatenate([np.full(task.dim, task.svd_threshold)
                                          for task in level.tasks])
             # One threshold per level: the largest of its tasks' (a stacked level
@@ -179,8 +194,8 @@ class WholeBodyControl:
             correction = a + G @ (phi @ tau)  # what the task gets at zero level torque
             if posture:
                 u, e, tau_k = self._PostureTorque(level.tasks[0], kins[0], tick, skill,
-                                                  memory, M_inv, J_star, Lambda, correction,
-                                                  N_star)
+                                                  memory, Uw[:, s > level.tasks[0].svd_threshold],
+                                                  J_star, Lambda, correction, N_star)
             else:
                 cmds = [task.Command(tick, k) for task, k in zip(level.tasks, kins)]
                 u = np.concatenate([c[0] for c in cmds])
@@ -200,6 +215,10 @@ class WholeBodyControl:
             result.drifts.append(Jdot_v)
             J_bar = phi @ J_star.T @ Lambda
             N_star = N_star - J_bar @ J_star
+            if timing is not None:
+                t3 = time.perf_counter()
+                timing["levels"].append(t3 - t2)
+                t2 = t3
         if self.apply_torque_limits:
             tau, alphas, clipped = limit_by_priority(result.level_torques, self.limits)
             for st, alpha in zip(result.status.levels, alphas):
@@ -209,9 +228,11 @@ class WholeBodyControl:
             result.status.saturated = bool(np.any(alphas < 1.0))
             result.status.clipped = clipped
         result.tau = tau
+        if timing is not None:
+            timing["torque_limits"] = time.perf_counter() - t2
         return result
 
-    def _PostureTorque(self, task, kin, tick, skill, memory, M_inv, J_star, Lambda,
+    def _PostureTorque(self, task, kin, tick, skill, memory, U_r, J_star, Lambda,
                        correction, N_star):
         goal = task.GoalAt(tick)
         eps = kin.x - goal.position(tick.t)
@@ -223,7 +244,7 @@ class WholeBodyControl:
             tau_pd = N_star.T @ (S.T @ (-kp * eps - kv * eps_dot))
             tau_k = J_star.T @ (Lambda @ (xdd_goal - correction)) + tau_pd
             return -kp * eps - kv * eps_dot + xdd_goal, -eps, tau_k
-        P, rank = controllable_projector(M_inv, task.svd_threshold)
+        P, rank = U_r @ U_r.T, U_r.shape[1]
         with_derivatives = skill.posture_law == "weighted"
         if with_derivatives:
             history = memory.projectors.setdefault(task.name, ProjectorHistory())

@@ -27,10 +27,20 @@ RELATIVE_RANK_TOL = 1e-10
 
 def pinv_psd(S: np.ndarray, rel_tol: float = RELATIVE_RANK_TOL):
     """Pseudo-inverse of a symmetric positive semi-definite matrix and its rank: the
-    eigenvalues below rel_tol * the largest are treated as zero."""
+    eigenvalues below rel_tol * the largest are treated as zero. Fast path: when the
+    Cholesky factor S = L L^T proves the condition number below 1/rel_tol
+    (lambda_max <= trace S, 1/lambda_min <= |L^-1|_F^2), the plain inverse is exact."""
     if S.size == 0:
         return S.copy(), 0
-    w, V = np.linalg.eigh(0.5 * (S + S.T))
+    S = 0.5 * (S + S.T)
+    try:
+        L = np.linalg.cholesky(S)
+        L_inv = scipy.linalg.solve_triangular(L, np.eye(S.shape[0]), lower=True)
+        if np.trace(S) * np.sum(L_inv * L_inv) * rel_tol < 1.0:
+            return L_inv.T @ L_inv, S.shape[0]
+    except np.linalg.LinAlgError:
+        pass
+    w, V = np.linalg.eigh(S)
     cut = rel_tol * max(w[-1], 0.0)
     keep = w > cut
     if not np.any(keep):
@@ -74,8 +84,9 @@ def CalcConstrainedDynamics(plant, context, U, J_c, Jdot_c_v) -> ConstrainedDyna
     b = plant.CalcBiasTerm(context)
     g = -plant.CalcGravityGeneralizedForces(context)
     nv = A.shape[0]
-    A_inv = scipy.linalg.cho_solve(scipy.linalg.cho_factor(A), np.eye(nv))
-    A_inv = 0.5 * (A_inv + A_inv.T)
+    L = np.linalg.cholesky(A)
+    L_inv = scipy.linalg.solve_triangular(L, np.eye(nv), lower=True)
+    A_inv = L_inv.T @ L_inv
     if J_c.shape[0]:
         Lambda_c, rank_c = pinv_psd(J_c @ A_inv @ J_c.T)
         Jbar_c = A_inv @ J_c.T @ Lambda_c

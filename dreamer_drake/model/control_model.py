@@ -18,10 +18,16 @@ class ControlModel:
     """Control plant + context + indices. The plant is continuous (time_step 0): the
     controller only evaluates kinematics and rigid-body dynamics on it."""
 
-    def __init__(self, urdf_path: Path | None = None):
+    def __init__(self, urdf_path: Path | None = None, urdf_text: str | None = None):
+        """From dreamer.urdf (default), another URDF file, or URDF text (variants made
+        from dreamer.urdf; the wheel figures are then read from dreamer.urdf)."""
         self.urdf_path = Path(urdf_path) if urdf_path else dreamer_urdf_path()
         self.plant = MultibodyPlant(time_step=0.0)
-        (self.model_instance,) = Parser(self.plant).AddModels(str(self.urdf_path))
+        parser = Parser(self.plant)
+        if urdf_text is not None:
+            (self.model_instance,) = parser.AddModelsFromString(urdf_text, "urdf")
+        else:
+            (self.model_instance,) = parser.AddModels(str(self.urdf_path))
         self.plant.Finalize()
         self.context = self.plant.CreateDefaultContext()
         self.indices = RobotIndices.FromPlant(self.plant, self.model_instance)

@@ -1,0 +1,156 @@
+"""`dreamer-drake benchmark`: per-tick cost of the controller (and, when present, the
+estimator), printed as a table and optionally written as JSON. Figures are machine
+dependent: run on a quiet machine, compare ratios measured in one run."""
+
+import json
+import platform
+import time
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
+from dreamer_drake.controller.paper_skills import (
+    NOMINAL_HAND_BASE, base_damping_task, com_task, nominal_posture, posture_task)
+from dreamer_drake.model import ControlModel
+from dreamer_drake.model.paths import dreamer_urdf_path
+from dreamer_drake.tasks import HandBaseTask, HandOrientationTask, JointTask
+
+FLAT = np.tile([0.0, 0.0, 1.0], 3)
+
+
+def _states(model, n, seed=0):
+    """n states near the nominal pose (random joint offsets and velocities)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        joints = {"right_j3": np.pi / 2 + rng.uniform(-0.3, 0.3),
+                  "right_j0": rng.uniform(-0.2, 0.5), "hip_pitch": rng.uniform(-0.1, 0.3),
+                  "waist_yaw": rng.uniform(-0.3, 0.3)}
+        q = model.DefaultPositions(joints=joints)
+        v = rng.normal(scale=0.2, size=model.nv)
+        out.append((q, v))
+    return out
+
+
+def _time_ticks(control, skill, states, ticks):
+    memory = ControllerMemory()
+    times, breakdown = [], []
+    control.timing = {}
+    for k in range(ticks):
+        q, v = states[k % len(states)]
+        t0 = time.perf_counter()
+        control.Compute(q, v, FLAT, skill, 1e-3 * k, memory)
+        times.append(time.perf_counter() - t0)
+        breakdown.append(dict(control.timing))
+    control.timing = None
+    us = np.array(times[ticks // 10:]) * 1e6  # drop warm-up
+    return us, breakdown[ticks // 10:]
+
+
+def paper_skill():
+    """The paper's three-level skill: CoM > hand relative to base > posture."""
+    return Skill("paper", [Level([com_task()]),
+                           Level([HandBaseTask(kp=100.0, kd=20.0, goal=NOMINAL_HAND_BASE)]),
+                           Level([posture_task()])])
+
+
+def skill_with_levels(n: int) -> Skill:
+    """1..6 levels: CoM, hand-base, base, hand orientation, waist joint, posture."""
+    pool = [lambda: com_task(), lambda: HandBaseTask(kp=100.0, kd=20.0, goal=NOMINAL_HAND_BASE),
+            lambda: base_damping_task(),
+            lambda: HandOrientationTask(kp=50.0, kd=14.0, goal=np.eye(3)),
+            lambda: JointTask("waist", "waist_yaw", kp=20.0, kd=9.0, goal=[0.0])]
+    levels = [Level([make()]) for make in pool[:n - 1]] + [Level([posture_task()])]
+    return Skill(f"levels_{n}", levels)
+
+
+def two_arm_urdf_text() -> str:
+    """dreamer.urdf with a mirrored left arm (joints left_j0..6), for the 26-DoF scaling
+    figure. Its joints are in the model but not motors of U (cost is what is measured)."""
+    tree = ET.parse(dreamer_urdf_path())
+    root = tree.getroot()
+    arm_links = {"right_shoulder_link", "right_abductor_link", "right_upper_arm_link",
+                 "right_elbow_link", "right_forearm_link", "right_wrist_pitch_link",
+                 "right_wrist_yaw_link", "hand"}
+    new = []
+    for el in list(root):
+        if el.tag == "link" and el.get("name") in arm_links:
+            c = ET.fromstring(ET.tostring(el))
+            c.set("name", "left_" + el.get("name"))
+            new.append(c)
+        if el.tag == "joint" and el.find("child").get("link") in arm_links:
+            c = ET.fromstring(ET.tostring(el))
+            c.set("name", el.get("name").replace("right_", "left_").replace("hand_mount", "left_hand_mount"))
+            parent = c.find("parent")
+            if parent.get("link") != "thorax_link":
+                parent.set("link", "left_" + parent.get("link"))
+            c.find("child").set("link", "left_" + c.find("child").get("link"))
+            origin = c.find("origin")
+            xyz = [float(x) for x in origin.get("xyz").split()]
+            origin.set("xyz", f"{xyz[0]} {-xyz[1]} {xyz[2]}")
+            new.append(c)
+    for c in new:
+        root.append(c)
+    return ET.tostring(root, encoding="unicode")
+
+
+def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dict:
+    ticks = 300 if quick else ticks
+    model = ControlModel()
+    control = WholeBodyControl(model)
+    states = _states(model, 50)
+    us, breakdown = _time_ticks(control, paper_skill(), states, ticks)
+    levels = np.array([b["levels"] for b in breakdown]) * 1e6
+    result = {
+        "machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
+                   f"Python {platform.python_version()}",
+        "drake_version": _drake_version(),
+        "ticks": len(us),
+        "controller_tick_median_us": float(np.median(us)),
+        "controller_tick_p99_us": float(np.percentile(us, 99)),
+        "breakdown_median_us": {
+            "model_and_constraints": float(np.median([b["model_and_constraints"] for b in breakdown]) * 1e6),
+            "constrained_dynamics": float(np.median([b["constrained_dynamics"] for b in breakdown]) * 1e6),
+            **{f"level_{k}_{name}": float(np.median(levels[:, k]))
+               for k, name in enumerate(["com", "hand_base", "posture"])},
+            "torque_limits": float(np.median([b["torque_limits"] for b in breakdown]) * 1e6),
+        },
+        "scaling_levels": {},
+    }
+    for n in range(1, 7):
+        us_n, _ = _time_ticks(control, skill_with_levels(n), states, max(200, ticks // 4))
+        result["scaling_levels"][str(n)] = {"median_us": float(np.median(us_n)),
+                                            "p99_us": float(np.percentile(us_n, 99))}
+    model26 = ControlModel(urdf_text=two_arm_urdf_text())
+    control26 = WholeBodyControl(model26)
+    us26, _ = _time_ticks(control26, paper_skill(), _states(model26, 50), max(200, ticks // 4))
+    result["scaling_dofs"] = {"19": {"median_us": result["controller_tick_median_us"]},
+                              str(model26.nv): {"median_us": float(np.median(us26)),
+                                                "p99_us": float(np.percentile(us26, 99))}}
+    _print(result)
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(result, f, indent=2)
+    return result
+
+
+def _drake_version():
+    try:
+        from importlib.metadata import version
+        return version("drake")
+    except Exception:  # an unusual install: not fatal for a benchmark
+        return "unknown"
+
+
+def _print(r):
+    print(f"machine: {r['machine']}, drake {r['drake_version']}")
+    print(f"controller tick (paper skill CoM > hand-base > posture, 19 DoF): "
+          f"median {r['controller_tick_median_us']:.0f} us, p99 {r['controller_tick_p99_us']:.0f} us")
+    for k, val in r["breakdown_median_us"].items():
+        print(f"  {k:28s} {val:8.1f} us")
+    print("levels  median_us  p99_us")
+    for n, row in r["scaling_levels"].items():
+        print(f"  {n:5s} {row['median_us']:9.0f} {row['p99_us']:7.0f}")
+    for n, row in r["scaling_dofs"].items():
+        print(f"  {n} DoF: median {row['median_us']:.0f} us")

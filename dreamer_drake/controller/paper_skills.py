@@ -1,0 +1,66 @@
+"""The paper's skills as task hierarchies with our default gains (all run-time
+parameters). The posture goal of the paper: zero posture with the elbow bent 90 deg."""
+
+import math
+
+import numpy as np
+
+from dreamer_drake.controller.skill import Level, Skill
+from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
+from dreamer_drake.tasks import BaseTask, ComTask, HandBaseTask, HandPositionTask, PostureTask
+
+
+def nominal_posture() -> np.ndarray:
+    """The paper's posture goal: zero, elbow (right_j3) at 90 deg."""
+    q = np.zeros(len(UPPER_BODY_JOINTS))
+    q[UPPER_BODY_JOINTS.index("right_j3")] = math.pi / 2
+    return q
+
+
+# The hand of the nominal posture, in the base frame (from the model at that pose).
+NOMINAL_HAND_BASE = (0.3265, -0.2164, 1.0146)
+
+
+def com_task(**kw) -> ComTask:
+    # ~1.6 Hz, critically damped; the paper saturates velocity and acceleration.
+    args = dict(kp=25.0, kd=10.0, max_velocity=0.10, max_acceleration=1.0)
+    args.update(kw)
+    return ComTask(**args)
+
+
+def posture_task(goal=None, **kw) -> PostureTask:
+    args = dict(kp=30.0, kd=11.0, goal=nominal_posture() if goal is None else goal)
+    args.update(kw)
+    return PostureTask(**args)
+
+
+def base_damping_task(**kw) -> BaseTask:
+    args = dict(kp=0.0, kd=4.0)
+    args.update(kw)
+    return BaseTask(**args)
+
+
+def balance_skill(*, base_hold_kp: float = 0.0, posture_law="weighted", **com_kw) -> Skill:
+    """CoM > base (damping, or holding its place with base_hold_kp > 0) > posture."""
+    return Skill("balance", [Level([com_task(**com_kw)]),
+                             Level([base_damping_task(kp=base_hold_kp)]),
+                             Level([posture_task()])], posture_law=posture_law)
+
+
+def kinesthetic_skill(hand_base_goal=NOMINAL_HAND_BASE, *, hand_kp=100.0, hand_kd=20.0,
+                      posture_law="weighted") -> Skill:
+    """The slope skill: CoM > hand relative to base > base damping > posture."""
+    return Skill("kinesthetic", [
+        Level([com_task()]),
+        Level([HandBaseTask(kp=hand_kp, kd=hand_kd, goal=hand_base_goal)]),
+        Level([base_damping_task()]),
+        Level([posture_task()])], posture_law=posture_law)
+
+
+def hand_tracking_skill(goal, *, kp=160.0, eta=0.9, posture_law="weighted") -> Skill:
+    """Hand (world) > base damping > posture, Kd = eta 2 sqrt(Kp) (paper Fig. 5); goal a
+    point or a trajectory. The CoM is not a task here (the paper's tracking skill)."""
+    return Skill("hand_tracking", [
+        Level([HandPositionTask(kp=kp, kd=eta * 2 * math.sqrt(kp), goal=goal)]),
+        Level([base_damping_task(kp=50.0, kd=15.0)]),
+        Level([posture_task()])], posture_law=posture_law)
