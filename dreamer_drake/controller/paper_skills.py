@@ -64,3 +64,24 @@ def hand_tracking_skill(goal, *, kp=160.0, eta=0.9, posture_law="weighted") -> S
         Level([HandPositionTask(kp=kp, kd=eta * 2 * math.sqrt(kp), goal=goal)]),
         Level([base_damping_task(kp=50.0, kd=15.0)]),
         Level([posture_task()])], posture_law=posture_law)
+
+
+def hold_skill() -> Skill:
+    """Posture held stiffly, base damped, no CoM task: the powered-down robot's brakes
+    (the state machine's skill while the upper body is not enabled)."""
+    return Skill("hold", [Level([base_damping_task(kd=8.0)]),
+                          Level([posture_task(kp=100.0, kd=20.0)])])
+
+
+def safe_skill() -> Skill:
+    """The state machine's safe skill (emergency stop, safety trigger): as `hold`, the
+    base motors masked (wheel damping only)."""
+    return Skill("safe", [Level([base_damping_task(kd=8.0)]),
+                          Level([posture_task(kp=100.0, kd=20.0)])], base_enabled=False)
+
+
+def builtin_skills() -> dict:
+    """name -> Skill of every skill the package provides."""
+    skills = [hold_skill(), safe_skill(), balance_skill(), kinesthetic_skill(),
+              hand_tracking_skill(goal=(0.45, -0.2, 1.0))]
+    return {s.name: s for s in skills}

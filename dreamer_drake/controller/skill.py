@@ -30,6 +30,10 @@ class Skill:
     posture_law: str = "weighted"
     # Wheel rows of the constraint set to switch off (e.g. a wheel off the ground).
     inactive_constraints: tuple = ()
+    # Motor groups: a disabled group gets zero torque (the wheels: viscous damping only),
+    # applied after the hierarchy (the operator's enable switches).
+    upper_body_enabled: bool = True
+    base_enabled: bool = True
 
     def __post_init__(self):
         self.Validate()

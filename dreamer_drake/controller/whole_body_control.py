@@ -227,7 +227,13 @@ class WholeBodyControl:
                     st.feasible = False
             result.status.saturated = bool(np.any(alphas < 1.0))
             result.status.clipped = clipped
-        result.tau = tau
+        if not skill.base_enabled:
+            tau = tau.copy()
+            tau[:3] = -self.wheel_damping * v[self._wheel_v]
+        if not skill.upper_body_enabled:
+            tau = tau.copy()
+            tau[3:] = 0.0
+        result.tau = np.clip(tau, -self.limits, self.limits)
         if timing is not None:
             timing["torque_limits"] = time.perf_counter() - t2
         return result

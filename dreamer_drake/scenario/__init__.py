@@ -1,0 +1,1 @@
+"""Scenarios: one YAML file = one runnable closed-loop diagram."""

@@ -1,0 +1,1 @@
+"""Skills (named task hierarchies) from YAML, and the skill state machine."""

@@ -1,0 +1,73 @@
+"""Operator events (the paper's operator switches) and their sources: a scenario's
+timeline and, optionally, Meshcat buttons. A source outputs the cumulative list of
+events so far; the state machine consumes the ones it has not seen."""
+
+from dataclasses import dataclass, field
+
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+EVENT_KINDS = ("enable_upper_body", "disable_upper_body", "enable_base", "disable_base",
+               "start_skill", "stop_skill", "emergency_stop", "reset")
+
+
+@dataclass
+class OperatorEvent:
+    # One of EVENT_KINDS.
+    kind: str = ""
+    # Time (s) at which a scheduled event fires.
+    time: float = 0.0
+    # start_skill: the skill's name.
+    skill: str = ""
+
+    def Validate(self, where="event"):
+        if self.kind not in EVENT_KINDS:
+            raise ValueError(f"{where}.kind: unknown operator event '{self.kind}', allowed "
+                             f"{list(EVENT_KINDS)}")
+        if self.kind == "start_skill" and not self.skill:
+            raise ValueError(f"{where}: start_skill needs `skill`")
+        if not self.time >= 0:
+            raise ValueError(f"{where}.time: must be >= 0, got {self.time}")
+
+
+class OperatorEventSource(LeafSystem):
+    """Scheduled events (and Meshcat button presses when a Meshcat is given), output
+    as the cumulative list of events that have happened."""
+
+    BUTTONS = (("Enable upper body", "enable_upper_body"), ("Enable base", "enable_base"),
+               ("Emergency stop", "emergency_stop"), ("Reset", "reset"))
+
+    def __init__(self, events: list, period: float = 0.01, meshcat=None, skills=()):
+        super().__init__()
+        for k, e in enumerate(events):
+            e.Validate(f"events[{k}]")
+        self._events = sorted(events, key=lambda e: e.time)
+        self._meshcat = meshcat
+        self._buttons = []
+        if meshcat is not None:
+            for label, kind in self.BUTTONS:
+                meshcat.AddButton(label)
+                self._buttons.append((label, OperatorEvent(kind), [0]))
+            for name in skills:
+                label = f"Start {name}"
+                meshcat.AddButton(label)
+                self._buttons.append((label, OperatorEvent("start_skill", skill=name), [0]))
+        self._pressed = self.DeclareAbstractState(AbstractValue.Make([]))
+        if meshcat is not None:
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Poll)
+        self.DeclareAbstractOutputPort("operator_events", lambda: AbstractValue.Make([]),
+                                       self._Calc)
+
+    def _Poll(self, context, state):
+        pressed = list(context.get_abstract_state(self._pressed).get_value())
+        for label, event, seen in self._buttons:
+            clicks = self._meshcat.GetButtonClicks(label)
+            while seen[0] < clicks:
+                seen[0] += 1
+                pressed.append(OperatorEvent(event.kind, context.get_time(), event.skill))
+        state.get_mutable_abstract_state(self._pressed).set_value(pressed)
+
+    def _Calc(self, context, output):
+        t = context.get_time()
+        due = [e for e in self._events if e.time <= t + 1e-12]
+        output.set_value(due + list(context.get_abstract_state(self._pressed).get_value()))

@@ -1,0 +1,137 @@
+"""Typed configs of skills, loaded with Drake's yaml_load_typed (unknown keys are
+errors), and their construction into controller Skills."""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+from dreamer_drake.controller.skill import Level, Skill
+from dreamer_drake.tasks import TASK_TYPES
+
+
+@dataclass
+class HandPathConfig:
+    """A closed polygon traced by a goal point at constant speed, smoothed at the
+    corners by a minimum-jerk profile along each side (position, velocity and
+    acceleration continuous)."""
+    # Vertices (m), in the goal's frame (world for hand_position, base for hand_base).
+    vertices: list = field(default_factory=list)
+    # Time per side (s).
+    side_time: float = 2.0
+    # Start time (s) and number of laps.
+    start_time: float = 0.0
+    laps: int = 1
+
+
+@dataclass
+class TaskConfig:
+    # Task type: com, hand_position, hand_base, hand_orientation, posture, joint, base.
+    type: str = ""
+    # Unique name in the skill (default: the type).
+    name: str = ""
+    # Gains (1/s^2, 1/s).
+    kp: float = 0.0
+    kd: float = 0.0
+    # Goal values (empty: the task's default: CoM over the support centroid, posture
+    # = the paper's nominal posture); hand_orientation: quaternion wxyz.
+    goal: list = field(default_factory=list)
+    # A moving goal (hand tasks): overrides `goal`.
+    path: HandPathConfig | None = None
+    # Saturations: of the velocity demand (per axis) and of |u|; .inf = off.
+    max_velocity: float = math.inf
+    max_acceleration: float = math.inf
+    # Truncated-SVD threshold of the level's Lambda*^-1 (0: the task's default).
+    svd_threshold: float = 0.0
+    # joint task: the joint name.
+    joint: str = ""
+    # posture task: its joints (empty: waist, hip and the 7 arm joints).
+    joints: list = field(default_factory=list)
+
+
+@dataclass
+class SkillConfig:
+    name: str = ""
+    # Ordered levels, highest priority first; a level lists one or more tasks.
+    levels: list[list[TaskConfig]] = field(default_factory=list)
+    # Posture law of the posture level: weighted, weighted_static, projection.
+    posture_law: str = "weighted"
+    # Motors enabled under this skill (False: zero torque but wheel damping).
+    upper_body_enabled: bool = True
+    base_enabled: bool = True
+
+
+def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
+    V = np.asarray(path.vertices, float)
+    if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] < 2:
+        raise ValueError(f"{where}.path.vertices: need a list of at least 2 points [x, y, z]")
+    if not path.side_time > 0 or path.laps < 1:
+        raise ValueError(f"{where}.path: side_time must be > 0 and laps >= 1")
+    pts = [V[k % len(V)] for k in range(len(V) * path.laps + 1)]
+    # Minimum-jerk along each side: quintic with zero end velocity and acceleration.
+    times, knots = [], []
+    s = np.linspace(0.0, 1.0, 11)
+    blend = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    t = path.start_time
+    for a, b in zip(pts[:-1], pts[1:]):
+        for k in range(len(s) - (0 if b is pts[-1] else 1)):
+            times.append(t + s[k] * path.side_time)
+            knots.append(a + blend[k] * (b - a))
+        t += path.side_time
+    times = np.array([path.start_time - 1.0] + times + [t + 1.0])
+    knots = np.column_stack([pts[0]] + knots + [pts[-1]])
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        times, knots, np.zeros(3), np.zeros(3))
+
+
+def make_task(config: TaskConfig, where: str):
+    if config.type not in TASK_TYPES:
+        raise ValueError(f"{where}.type: unknown task type '{config.type}', allowed "
+                         f"{sorted(TASK_TYPES)}")
+    kwargs = dict(kp=config.kp, kd=config.kd, max_velocity=config.max_velocity,
+                  max_acceleration=config.max_acceleration)
+    if config.svd_threshold > 0:
+        kwargs["svd_threshold"] = config.svd_threshold
+    name = config.name or config.type
+    goal = None
+    if config.path is not None:
+        goal = path_trajectory(config.path, where)
+    elif config.goal:
+        goal = config.goal
+    cls = TASK_TYPES[config.type]
+    try:
+        if config.type == "joint":
+            if not config.joint:
+                raise ValueError("joint task needs `joint`")
+            return cls(name, config.joint, goal=goal, **kwargs)
+        if config.type == "posture":
+            if config.joints:
+                kwargs["joints"] = tuple(config.joints)
+            if goal is None:
+                from dreamer_drake.controller.paper_skills import nominal_posture
+                if config.joints:
+                    raise ValueError("a posture task with its own joints needs a goal")
+                goal = nominal_posture()
+            return cls(name, goal=goal, **kwargs)
+        if config.type in ("com", "base") and goal is None:
+            return cls(name, **kwargs)
+        if goal is None:
+            raise ValueError(f"task type '{config.type}' needs a goal or a path")
+        return cls(name, goal=goal, **kwargs)
+    except (ValueError, KeyError) as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def make_skill(config: SkillConfig, where: str = "skill") -> Skill:
+    if not config.name:
+        raise ValueError(f"{where}.name: a skill needs a name")
+    where = f"{where} '{config.name}'"
+    levels = [Level([make_task(t, f"{where}.levels[{k}][{j}]") for j, t in enumerate(lvl)])
+              for k, lvl in enumerate(config.levels)]
+    try:
+        return Skill(config.name, levels, posture_law=config.posture_law,
+                     upper_body_enabled=config.upper_body_enabled,
+                     base_enabled=config.base_enabled)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None

@@ -1,0 +1,187 @@
+"""SkillFSM: the skill state machine (DESIGN.md section 6).
+
+It holds the requested skill and the operator switches, and outputs the skill the
+controller runs:
+  - emergency stop                 -> the safe skill, until `reset`
+  - a safety trigger (below)       -> the safe skill, until `reset`
+  - upper body not enabled         -> the `hold` skill (posture held, emulating the
+                                      joint brakes of the powered-down robot)
+  - otherwise                      -> the requested skill (start_skill / stop_skill;
+                                      stop returns to `hold`)
+with the base motors masked (wheel damping only) until `enable_base`.
+
+Safety triggers, from the controller's task status and the estimated state:
+  - the controller reports an invalid input for `max_invalid_ticks` ticks in a row;
+  - the base tilts (estimated) more than `max_tilt_deg` from the terrain normal's
+    direction... from vertical;
+  - the CoM task's error exceeds `max_com_error` (m);
+  - a level named in `infeasible_levels` stays infeasible for `infeasible_ticks` ticks.
+The safe skill (default `safe`) holds the posture stiffly and damps the base; it has no
+CoM task, so it cannot fight a fall with big upper-body motions.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from dreamer_drake.controller.skill import Skill
+from dreamer_drake.controller.whole_body_control import ControlStatus
+
+
+@dataclass
+class SafetyConfig:
+    # Switch to the safe skill when the base tilts more than this from vertical (deg).
+    max_tilt_deg: float = 40.0
+    # ... when the CoM task's error exceeds this (m).
+    max_com_error: float = 0.15
+    # Name of the CoM task whose error is watched.
+    com_task: str = "com"
+    # ... after this many consecutive ticks with an invalid controller input.
+    max_invalid_ticks: int = 20
+    # Level names (e.g. "hand_base") whose infeasibility for `infeasible_ticks`
+    # consecutive ticks triggers the safe skill.
+    infeasible_levels: list = field(default_factory=list)
+    infeasible_ticks: int = 200
+    # The skill to switch to.
+    safe_skill: str = "safe"
+
+
+@dataclass
+class FsmState:
+    requested: str = "hold"
+    upper_body_enabled: bool = False
+    base_enabled: bool = False
+    latched_safe: bool = False
+    reason: str = "start"
+    events_seen: int = 0
+    invalid_ticks: int = 0
+    infeasible_ticks: dict = field(default_factory=dict)
+    transitions: list = field(default_factory=list)  # (time, from, to, reason)
+
+    def active(self, safety: SafetyConfig) -> str:
+        if self.latched_safe:
+            return safety.safe_skill
+        if not self.upper_body_enabled:
+            return "hold"
+        return self.requested
+
+
+class SkillFSM(LeafSystem):
+    def __init__(self, skills: dict, *, initial_skill: str = "hold", period: float = 1e-3,
+                 safety: SafetyConfig | None = None, upper_body_enabled: bool = False,
+                 base_enabled: bool = False, nq: int = 20):
+        super().__init__()
+        self.safety = safety or SafetyConfig()
+        for required in ("hold", self.safety.safe_skill, initial_skill):
+            if required not in skills:
+                raise ValueError(f"skills: the state machine needs a skill '{required}'; "
+                                 f"have {sorted(skills)}")
+        self.skills = dict(skills)
+        self._nq = nq
+        self._events = self.DeclareAbstractInputPort("operator_events", AbstractValue.Make([]))
+        self._status = self.DeclareAbstractInputPort("task_status",
+                                                     AbstractValue.Make(ControlStatus()))
+        self._x = self.DeclareVectorInputPort("estimated_state", nq + 19)
+        initial = FsmState(requested=initial_skill, upper_body_enabled=upper_body_enabled,
+                           base_enabled=base_enabled)
+        self._state = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Update)
+        self.DeclareAbstractOutputPort("skill", lambda: AbstractValue.Make(Skill("none")),
+                                       self._CalcSkill)
+        self.DeclareStateOutputPort("fsm_state", self._state)
+
+    # ------------------------------------------------------------------------------
+    def _Update(self, context, state):
+        s = replace(context.get_abstract_state(self._state).get_value())
+        s.transitions = list(s.transitions)
+        s.infeasible_ticks = dict(s.infeasible_ticks)
+        before = s.active(self.safety)
+        t = context.get_time()
+        events = self._events.Eval(context) if self._events.HasValue(context) else []
+        for e in events[s.events_seen:]:
+            self._Apply(s, e)
+        s.events_seen = len(events)
+        if self._status.HasValue(context):
+            self._Watch(s, self._status.Eval(context), self._x.Eval(context))
+        after = s.active(self.safety)
+        if after != before:
+            s.transitions.append((t, before, after, s.reason))
+        state.get_mutable_abstract_state(self._state).set_value(s)
+
+    def _Apply(self, s: FsmState, e):
+        kind = e.kind
+        if kind == "enable_upper_body":
+            s.upper_body_enabled = True
+        elif kind == "disable_upper_body":
+            s.upper_body_enabled = False
+        elif kind == "enable_base":
+            s.base_enabled = True
+        elif kind == "disable_base":
+            s.base_enabled = False
+        elif kind == "start_skill":
+            if e.skill not in self.skills:
+                s.reason = f"start_skill ignored: unknown skill '{e.skill}'"
+                return
+            s.requested = e.skill
+        elif kind == "stop_skill":
+            s.requested = "hold"
+        elif kind == "emergency_stop":
+            s.latched_safe = True
+            s.base_enabled = False
+        elif kind == "reset":
+            s.latched_safe = False
+            s.invalid_ticks = 0
+            s.infeasible_ticks = {}
+        s.reason = kind if kind != "start_skill" else f"start_skill {e.skill}"
+
+    def _Watch(self, s: FsmState, status, x):
+        if s.latched_safe:
+            return
+        cfg = self.safety
+        s.invalid_ticks = 0 if status.valid else s.invalid_ticks + 1
+        if s.invalid_ticks >= cfg.max_invalid_ticks:
+            self._Trip(s, f"controller input invalid for {s.invalid_ticks} ticks: {status.fault}")
+            return
+        quat = np.asarray(x[:4])
+        if np.all(np.isfinite(quat)) and np.linalg.norm(quat) > 0.5:
+            w, qx, qy, qz = quat / np.linalg.norm(quat)
+            cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # z axis of the base, world z part
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
+            if tilt > cfg.max_tilt_deg:
+                self._Trip(s, f"base tilt {tilt:.1f} deg over {cfg.max_tilt_deg} deg")
+                return
+        for level in status.levels:
+            if level.name == cfg.com_task and level.error_norm > cfg.max_com_error:
+                self._Trip(s, f"CoM error {level.error_norm:.3f} m over {cfg.max_com_error} m")
+                return
+            if level.name in cfg.infeasible_levels:
+                n = 0 if level.feasible else s.infeasible_ticks.get(level.name, 0) + 1
+                s.infeasible_ticks[level.name] = n
+                if n >= cfg.infeasible_ticks:
+                    self._Trip(s, f"level {level.name} infeasible for {n} ticks")
+                    return
+
+    def _Trip(self, s: FsmState, reason: str):
+        s.latched_safe = True
+        s.reason = reason
+
+    def _CalcSkill(self, context, output):
+        s = context.get_abstract_state(self._state).get_value()
+        skill = self.skills[s.active(self.safety)]
+        output.set_value(replace(skill, base_enabled=skill.base_enabled and s.base_enabled))
+
+    # ------------------------------------------------------------------------------
+    def Parameters(self) -> dict:
+        """'skill.task.param' -> value of every skill."""
+        return {f"{name}.{k}": v for name, skill in self.skills.items()
+                for k, v in skill.Parameters().items()}
+
+    def SetParameter(self, key: str, value):
+        """Set 'skill.task.param' at run time (e.g. 'kinesthetic.com.kp')."""
+        name, _, rest = key.partition(".")
+        if name not in self.skills:
+            raise KeyError(f"unknown skill '{name}' in '{key}'; skills are {sorted(self.skills)}")
+        self.skills[name].SetParameter(rest, value)
