@@ -11,8 +11,8 @@ Drake, and a sphere is invariant under its own spin, so the contact geometry doe
 depend on roller angles. The envelope's outermost points lie on the wheel circle R; in
 the gap between two rollers (half-angle pi/count) the contact drops by
     delta = rho (1 - cos(pi / count)),
-e.g. 12 rollers of r = 0.021 m on R = 0.101 m: 2.7 mm (2.7 % of R) at the worst angle,
-about 1 % on average over a turn.
+e.g. 18 rollers of r = 0.021 m on R = 0.101 m: 1.2 mm (1.2 % of R) at the worst angle
+(12 rollers: 2.7 mm).
 
 The rollers' mass is carved out of the wheel link of dreamer.urdf (which lumps hub and
 rollers for the controller's model), so the simulated wheel has the same total mass
@@ -33,9 +33,11 @@ from dreamer_drake.model.terrain import contact_properties
 
 @dataclass
 class OmniRollerConfig:
-    # Rollers per wheel (the Gazebo Trikey model used 18). 12 keeps the rim
-    # envelope within 2.7 mm of the circle at about half the cost of 18.
-    count: int = 12
+    # Rollers per wheel (the Gazebo Trikey model used 18). 18 keeps the rim envelope
+    # within 1.2 mm of the circle. 12 (2.7 mm) runs ~1.5x faster but its roller-to-roller
+    # bumps make the base jerk at 0.3 m/s: sideways and mixed twists then miss the
+    # wheel kinematics by 7-9 % (tests/test_omni_wheels.py), against <= 2.3 % with 18.
+    count: int = 18
     # Roller sphere radius (m); the centres sit at wheel radius minus this.
     radius: float = 0.021
     # Total roller mass per wheel (kg), carved out of the wheel link's mass.

@@ -10,6 +10,7 @@ from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.model.control_model import standing_positions
@@ -21,8 +22,16 @@ from dreamer_drake.model.urdf_facts import read_wheels
 
 
 def default_plant_config() -> MultibodyPlantConfig:
+    # sap_near_rigid_threshold = 0 (Drake's default is 1.0): with 1.0, SAP treats the
+    # roller contacts (light 10 g roller bodies) as near-rigid and regularizes them to
+    # an effective stiffness of ~2e4 N/m (measured), 10x below the rollers' configured
+    # 2e5: each wheel sank 12.5 mm with 3 rollers touching, the effective rolling
+    # radius fell by 11 % (base twist 11 % below the wheel kinematics,
+    # tests/test_omni_wheels.py), and the normal contact forces lagged the rigid model
+    # by ~30 ms (tests/test_constrained_dynamics.py). With 0 the configured stiffness
+    # holds (1.1 mm sink under 230 N per wheel, one roller touching).
     return MultibodyPlantConfig(time_step=0.001, discrete_contact_approximation="sap",
-                                contact_model="point")
+                                contact_model="point", sap_near_rigid_threshold=0.0)
 
 
 @dataclass
@@ -104,9 +113,29 @@ class TiltTrajectory(LeafSystem):
         output.SetFromVector(self.state_at(context.get_time()))
 
 
+def _SetPdGains(plant, instance, pd_gains: dict) -> None:
+    # (GetJointActuatorIndices(instance) is empty before Finalize.)
+    actuators = {}
+    for i in range(plant.num_actuators()):
+        a = plant.get_joint_actuator(JointActuatorIndex(i))
+        if a.model_instance() == instance:
+            actuators[a.joint().name()] = a
+    for name, (kp, kd) in pd_gains.items():
+        if name not in actuators:
+            raise ValueError(f"pd_gains: '{name}' is not an actuated joint; "
+                             f"allowed {sorted(actuators)}")
+        actuators[name].set_controller_gains(PdControllerGains(p=kp, d=kd))
+
+
 def AddSimulatedDreamer(builder, config: SimulatedPlantConfig | None = None,
-                        urdf_path=None) -> SimulatedPlant:
-    """Adds plant + scene graph with Dreamer, rollers, wire and terrain to `builder`."""
+                        urdf_path=None, *, pd_gains: dict | None = None) -> SimulatedPlant:
+    """Adds plant + scene graph with Dreamer, rollers, wire and terrain to `builder`.
+
+    pd_gains (optional): {actuated joint name: (kp, kd)} of SAP's implicit PD on that
+    joint's motor (set before Finalize, as Drake requires). The caller then feeds
+    plant.get_desired_state_input_port(model_instance) (desired q then v, in the
+    plant's actuator order, RobotIndices.u_order); left unconnected, the PD is disarmed.
+    """
     config = config or SimulatedPlantConfig()
     config.terrain.Validate()
     if config.plant.discrete_contact_approximation != "sap" or not config.plant.time_step > 0:
@@ -121,6 +150,7 @@ def AddSimulatedDreamer(builder, config: SimulatedPlantConfig | None = None,
     rollers = [AddOmniRollers(plant, plant.GetJointByName(n, instance).child_body(),
                               wheel_radius, config.rollers, config.terrain.friction)
                for n in WHEEL_JOINTS]
+    _SetPdGains(plant, instance, pd_gains or {})
     hip, thorax = (plant.GetJointByName(n, instance) for n in WIRE)
     plant.AddCouplerConstraint(joint0=hip, joint1=thorax, gear_ratio=1.0, offset=0.0)
     terrain = AddTerrain(plant, config.terrain)
