@@ -1,0 +1,152 @@
+"""Physics of the simulated omni wheels (passive rollers, SAP) against the constraint
+model: driven at set wheel speeds, the simulated base moves with the twist that the
+rolling and normal constraints (J_c v = 0) predict from those wheel speeds."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.model import ControlModel
+from dreamer_drake.model.robot_indices import BASE_BODY, ENCODER_JOINTS, WHEEL_JOINTS
+from dreamer_drake.model.simulated_plant import AddSimulatedDreamer
+
+FLAT = np.tile([0.0, 0.0, 1.0], (3, 1))
+BASE_RADIUS = 0.24  # m, wheel centres from the base centre: scales yaw rate to m/s
+# Velocity servo of the wheels: SAP's implicit PD with kp = 0 (pure damping towards
+# the desired speed). 50 N m s/rad makes a 0.1 rad/s error cost 5 N m, above the
+# roller-to-roller bump torques, so the wheels hold their set speeds within ~1 %.
+WHEEL_KD = 50.0
+SETTLE_S = 0.5  # transient: the base reaches the set twist within ~0.2 s
+MEASURE_S = 1.0  # averaging window, ~3 wheel turns at the speeds below
+SAMPLES = 200
+# Tolerance of the issue: 5 % of the twist (translation and yaw * BASE_RADIUS, both in
+# m/s). Measured with the default 18 rollers: <= 2.3 % per component; the rest is the
+# roller envelope (the rolling radius oscillates between R and R - 1.2 mm, on average
+# 0.9 % below R) and the jerk of the base over the roller-to-roller bumps.
+TOL = 0.05
+
+# Desired base twists (vx, vy in the base frame in m/s, yaw rate in rad/s): speeds of
+# the paper's slope test (up to 0.35 m/s).
+CASES = {
+    "forward": (0.3, 0.0, 0.0),  # along wheel 0's axle: wheel 0 must not turn
+    "sideways": (0.0, 0.3, 0.0),
+    "yaw": (0.0, 0.0, 1.0),
+    "mixed": (0.2, -0.15, 0.6),
+    # along wheel 1's axle (yawed +120 deg): wheel 1 must not turn
+    "along_wheel_1": (0.3 * math.cos(2 * math.pi / 3), 0.3 * math.sin(2 * math.pi / 3), 0.0),
+}
+
+
+@pytest.fixture(scope="module")
+def kinematics():
+    """Constraint rows of the control model standing level (the wheel kinematics do
+    not depend on the base position, heading or upper-body posture)."""
+    model = ControlModel()
+    model.SetState(model.DefaultPositions(), np.zeros(model.nv))
+    st = MakeDreamerConstraints(model).Calc(model.context, FLAT)
+    return model, st.J
+
+
+def base_twist_from_wheels(model, J, w):
+    """Solve J_c v = 0 for the base twist given wheel speeds w and zero other joint
+    speeds. Returns (vx, vy, yaw rate) in the base frame (= world at the level pose)."""
+    bv, wv = model.indices.base_v, model.indices.v_indices(WHEEL_JOINTS)
+    vb, *_ = np.linalg.lstsq(J[:, bv], -J[:, wv] @ w, rcond=None)
+    # The system is consistent: 7 rows (the wire's is 0 = 0), 6 unknowns.
+    assert np.linalg.norm(J[:, bv] @ vb + J[:, wv] @ w) < 1e-12 * max(1, np.linalg.norm(w))
+    wx, wy, wz, vx, vy, vz = vb
+    assert max(abs(wx), abs(wy), abs(vz)) < 1e-12 * max(1, np.linalg.norm(w))
+    return np.array([vx, vy, wz])
+
+
+def wheel_speeds_for(model, J, twist):
+    """The wheel speeds whose rolling rows give the base twist (vx, vy, wz)."""
+    vx, vy, wz = twist
+    bv, wv = model.indices.base_v, model.indices.v_indices(WHEEL_JOINTS)
+    rolling = [1, 2, 3]
+    vb = np.array([0, 0, wz, vx, vy, 0.0])
+    return np.linalg.solve(J[np.ix_(rolling, wv)], -J[rolling][:, bv] @ vb)
+
+
+def run(model, J, twist):
+    w_set = wheel_speeds_for(model, J, twist)
+    builder = DiagramBuilder()
+    sim = AddSimulatedDreamer(builder, pd_gains={n: (0.0, WHEEL_KD) for n in WHEEL_JOINTS})
+    plant, idx = sim.plant, sim.indices
+    # Desired state of the instance's 12 actuators: positions, then velocities.
+    xd = np.zeros(24)
+    xd[12 + np.array([idx.actuator_u[n] for n in WHEEL_JOINTS])] = w_set
+    source = builder.AddSystem(ConstantVectorSource(xd))
+    builder.Connect(source.get_output_port(),
+                    plant.get_desired_state_input_port(sim.model_instance))
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    plant.SetPositions(pc, sim.StandingPositions())
+    plant.get_actuation_input_port(sim.model_instance).FixValue(pc, np.zeros(12))
+    # Upper body held rigidly (Joint.Lock: waist, hip, arm; the thorax follows the
+    # locked hip through the wire), so only the wheels move the robot.
+    for n in ENCODER_JOINTS:
+        if n not in WHEEL_JOINTS and n != "thorax_pitch":
+            plant.GetJointByName(n, sim.model_instance).Lock(pc)
+    simulator = Simulator(diagram, ctx)
+    simulator.AdvanceTo(SETTLE_S)
+    base = plant.GetBodyByName(BASE_BODY, sim.model_instance)
+    wq = idx.q_indices(WHEEL_JOINTS)
+    wheel_q0 = plant.GetPositions(pc)[wq].copy()
+    samples = []
+    for k in range(1, SAMPLES + 1):
+        simulator.AdvanceTo(SETTLE_S + MEASURE_S * k / SAMPLES)
+        R = plant.EvalBodyPoseInWorld(pc, base).rotation().matrix()
+        V = plant.EvalBodySpatialVelocityInWorld(pc, base)
+        v_B, w_B = R.T @ V.translational(), R.T @ V.rotational()
+        samples.append([v_B[0], v_B[1], w_B[2]])
+    wheel_mean = (plant.GetPositions(pc)[wq] - wheel_q0) / MEASURE_S
+    return w_set, wheel_mean, np.mean(samples, axis=0)
+
+
+def twist_error(measured, predicted):
+    """Component errors over the twist's size, yaw scaled by BASE_RADIUS to m/s."""
+    s = np.array([1.0, 1.0, BASE_RADIUS])
+    return (measured - predicted) * s / np.linalg.norm(predicted * s)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_base_twist_matches_constraint_model(kinematics, case):
+    model, J = kinematics
+    twist = np.array(CASES[case])
+    w_set, w_mean, measured = run(model, J, twist)
+    # The servo holds the set speeds (else the comparison below would be vacuous):
+    # within 3 % of the largest set speed (measured ~1 %).
+    assert np.max(np.abs(w_mean - w_set)) <= 0.03 * np.max(np.abs(w_set)), (w_set, w_mean)
+    predicted = base_twist_from_wheels(model, J, w_mean)
+    err = twist_error(measured, predicted)
+    print(f"\n{case}: wheels set {np.round(w_set, 3)} measured {np.round(w_mean, 3)} rad/s; "
+          f"twist (vx, vy, wz) sim {np.round(measured, 4)} model {np.round(predicted, 4)}; "
+          f"error {np.round(100 * err, 2)} %")
+    assert np.max(np.abs(err)) <= TOL, (case, measured, predicted, err)
+
+
+@pytest.mark.parametrize("case, wheel", [("forward", 0), ("along_wheel_1", 1)])
+def test_motion_along_an_axle_with_that_wheel_still(kinematics, case, wheel):
+    """Sideways motion along a wheel's axle happens with that wheel not turning: the
+    rollers let it slide."""
+    model, J = kinematics
+    w_set, w_mean, measured = run(model, J, np.array(CASES[case]))
+    assert abs(w_set[wheel]) < 1e-12  # the kinematics commands it still ...
+    others = [i for i in range(3) if i != wheel]
+    # ... it stays still (under 1 % of the other wheels' speeds; measured <= 0.2 %) ...
+    assert abs(w_mean[wheel]) <= 0.01 * np.min(np.abs(w_mean[others])), w_mean
+    # ... while the base moves along that wheel's axle (radial direction at
+    # wheel * 120 deg) at the set 0.3 m/s, within 5 %.
+    phi = 2 * math.pi * wheel / 3
+    axle = np.array([math.cos(phi), math.sin(phi)])
+    speed = measured[:2] @ axle
+    assert speed == pytest.approx(0.3, rel=TOL), measured
+    # and not across it (within 5 % of the speed).
+    assert abs(measured[:2] @ np.array([-axle[1], axle[0]])) <= TOL * 0.3, measured
