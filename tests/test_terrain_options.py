@@ -1,0 +1,130 @@
+"""Terrain and roller options: bad input is a clear error naming the option and its
+allowed range; the 16 deg ramp's surface is where Terrain.height says."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from dreamer_drake.model.omni_rollers import OmniRollerConfig
+from dreamer_drake.model.simulated_plant import AddSimulatedDreamer, SimulatedPlantConfig
+from dreamer_drake.model.terrain import Terrain, TerrainConfig
+
+WHEEL_RADIUS = 0.101
+
+
+def build(config: SimulatedPlantConfig):
+    builder = DiagramBuilder()
+    sim = AddSimulatedDreamer(builder, config)
+    return sim, builder.Build()
+
+
+# (config, option name and allowed range that the message must contain)
+BAD_TERRAIN = [
+    (dict(slope_deg=-1.0), ["slope_deg", "-1", "[0, 20"]),
+    (dict(slope_deg=20.5), ["slope_deg", "20.5", "[0, 20"]),
+    (dict(slope_deg=45.0), ["slope_deg", "45", "[0, 20"]),
+    (dict(kind="hill"), ["kind", "hill", "flat", "slope", "tilt"]),
+    (dict(kind="Flat"), ["kind", "Flat", "flat", "slope", "tilt"]),
+]
+
+
+@pytest.mark.parametrize("kwargs, words", BAD_TERRAIN)
+def test_bad_terrain_option_is_a_clear_error(kwargs, words):
+    for make in (lambda: TerrainConfig(**kwargs).Validate(),
+                 lambda: Terrain(TerrainConfig(**kwargs)),
+                 lambda: build(SimulatedPlantConfig(terrain=TerrainConfig(**kwargs)))):
+        with pytest.raises(ValueError) as info:
+            make()
+        for w in words:
+            assert w in str(info.value), (w, str(info.value))
+
+
+@pytest.mark.parametrize("slope", [0.0, 7.0, 16.0, 20.0])
+def test_slope_range_limits_are_allowed(slope):
+    TerrainConfig(kind="slope", slope_deg=slope).Validate()
+
+
+@pytest.mark.parametrize("count", [0, 2, 65, 100])
+def test_roller_count_out_of_range(count):
+    for make in (lambda: OmniRollerConfig(count=count).Validate(WHEEL_RADIUS),
+                 lambda: build(SimulatedPlantConfig(rollers=OmniRollerConfig(count=count)))):
+        with pytest.raises(ValueError) as info:
+            make()
+        msg = str(info.value)
+        assert "count" in msg and str(count) in msg and "[3, 64]" in msg, msg
+
+
+def test_roller_count_not_an_integer():
+    with pytest.raises(ValueError, match=r"count.*\[3, 64\]"):
+        OmniRollerConfig(count=12.5).Validate(WHEEL_RADIUS)
+
+
+@pytest.fixture(scope="module")
+def ramp16():
+    sim, diagram = build(SimulatedPlantConfig(terrain=TerrainConfig(kind="slope", slope_deg=16.0)))
+    ctx = diagram.CreateDefaultContext()
+    sg_ctx = sim.scene_graph.GetMyContextFromRoot(ctx)
+    query = sim.scene_graph.get_query_output_port().Eval(sg_ctx)
+    return sim, query
+
+
+def nearest(query, p):
+    """The nearest proximity geometry to p: (distance, gradient, name)."""
+    inspector = query.inspector()
+    results = query.ComputeSignedDistanceToPoint(np.asarray(p, float), threshold=1.0)
+    best = min(results, key=lambda r: r.distance)
+    return best.distance, np.asarray(best.grad_W).ravel(), inspector.GetName(best.id_G)
+
+
+def test_ramp_surface_where_terrain_height_says(ramp16):
+    sim, query = ramp16
+    terrain = sim.terrain
+    a = math.radians(16.0)
+    cfg = terrain.config
+    x_top = terrain.ramp_foot_x + cfg.ramp_length * math.cos(a)
+    assert terrain.ramp_angle() == pytest.approx(a)
+    d = 0.05  # probe height above the surface (m)
+    for x in np.linspace(terrain.ramp_foot_x + 0.05, x_top - 0.05, 7):
+        for y in (-0.5, 0.0, 0.5):
+            h = terrain.height(x, y)
+            assert h == pytest.approx((x - terrain.ramp_foot_x) * math.tan(a), abs=1e-12)
+            dist, grad, name = nearest(query, [x, y, h + d])
+            # A point d above an inclined plane is d cos(a) from it; exact geometry
+            # (box distance), so to 1e-9 m.
+            assert "ramp" in name, name
+            assert dist == pytest.approx(d * math.cos(a), abs=1e-9), (x, y, dist)
+            # The surface normal there is what Terrain.normal says.
+            np.testing.assert_allclose(grad, terrain.normal(x, y), atol=1e-9)
+            np.testing.assert_allclose(terrain.normal(x, y), [-math.sin(a), 0, math.cos(a)],
+                                       atol=1e-12)
+            # And the surface is not below the probe by more: a point on the surface
+            # (height h) is at distance ~0 from the ramp.
+            assert abs(nearest(query, [x, y, h + 1e-4])[0] - 1e-4 * math.cos(a)) < 1e-9
+
+
+def test_flat_board_and_joint_without_step(ramp16):
+    sim, query = ramp16
+    terrain = sim.terrain
+    d = 0.05
+    # The flat part (away from the robot at the origin) is at z = 0.
+    for x, y in [(0.5, 0.45), (0.7, -0.45), (0.85, 0.0), (-0.8, 0.45)]:
+        assert terrain.height(x, y) == 0.0
+        dist, grad, _ = nearest(query, [x, y, d])
+        assert dist == pytest.approx(d, abs=1e-9)
+        np.testing.assert_allclose(grad, [0, 0, 1], atol=1e-9)
+    # At the foot of the ramp the floor and the ramp meet at z = 0: no step. Probing
+    # 1 mm either side, the surface height changes by at most tan(16 deg) * 1 mm.
+    foot = terrain.ramp_foot_x
+    for x in (foot - 1e-3, foot + 1e-3):
+        h = terrain.height(x, 0.0)
+        assert 0.0 <= h <= math.tan(math.radians(16.0)) * 1e-3 + 1e-12
+        dist, _, _ = nearest(query, [x, 0.0, h + d])
+        assert d * math.cos(math.radians(16.0)) - 1e-6 <= dist <= d + 1e-9
+    # Beside the ramp (|y| > width / 2) the ground is the floor.
+    x_mid = foot + 0.5
+    y_out = 0.5 * terrain.config.ramp_width + 0.1
+    assert terrain.height(x_mid, y_out) == 0.0
+    dist, _, name = nearest(query, [x_mid, y_out, d])
+    assert dist == pytest.approx(d, abs=1e-9) and "floor" in name
