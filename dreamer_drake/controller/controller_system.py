@@ -7,6 +7,7 @@ Ports (identical against the simulated robot and the hardware interface):
   out  task_status       AbstractValue[ControlStatus]   (telemetry)
   out  fsm_state         AbstractValue[FsmState]        (telemetry)
   out  estimated_state   q, v of the control model      (telemetry)
+  out  skill             AbstractValue[Skill], the skill being run (telemetry)
 
 With state_source="true_state" (tests, and to isolate the estimator's effect) the
 estimator is left out and two more inputs appear: true_state and true_terrain_normals.
@@ -62,5 +63,6 @@ class ControllerSystem(Diagram):
         b.ExportOutput(c.GetOutputPort("motor_torques"), "motor_torques")
         b.ExportOutput(c.GetOutputPort("task_status"), "task_status")
         b.ExportOutput(f.GetOutputPort("fsm_state"), "fsm_state")
+        b.ExportOutput(f.GetOutputPort("skill"), "skill")
         b.BuildInto(self)
         self.set_name("controller_system")

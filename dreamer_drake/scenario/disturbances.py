@@ -21,7 +21,7 @@ class PersonConfig:
     max_force: float = 80.0  # N
     # The target's path: waypoints [t, x, y, z] (s, m, world); linear between them,
     # held after the last. Empty: the target starts and stays at the hand.
-    waypoints: list = field(default_factory=list)
+    waypoints: list[list[float]] = field(default_factory=list)
     # The target is the hand's position at `start_time` plus the waypoint offsets, if
     # `relative` (then waypoints give displacements [t, dx, dy, dz]).
     relative: bool = True
@@ -32,8 +32,8 @@ class PersonConfig:
 class PushConfig:
     # Body pushed, force (N, world), point of application in the body frame (m).
     body: str = "thorax_link"
-    force: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    point: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     start_time: float = 1.0
     duration: float = 0.2
 

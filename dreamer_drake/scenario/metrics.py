@@ -1,0 +1,56 @@
+"""Scenario metrics (issue 5 keys) from the probe's logged true signals."""
+
+import math
+
+import numpy as np
+
+from dreamer_drake.scenario.metrics_probe import SIGNAL
+
+
+def _rms(x):
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x ** 2))) if x.size else None
+
+
+def _max(x):
+    x = x[np.isfinite(x)]
+    return float(np.max(x)) if x.size else None
+
+
+def compute_metrics(scenario, terrain, t, y, tau, *, sim_time, wall_time, fell, fell_time,
+                    torque_limits, settle_time: float = 0.0) -> dict:
+    """Metrics over the log (t: (N,), y: signals x N). Errors that need a goal (hand)
+    are computed only where the goal is defined."""
+    S = SIGNAL
+    m = {"fell": bool(fell), "fell_time_s": fell_time, "sim_time_s": float(sim_time),
+         "wall_time_s": float(wall_time),
+         "realtime_factor": float(sim_time / wall_time) if wall_time > 0 else None}
+    com_err = np.hypot(y[S["com_x"]] - y[S["centroid_x"]], y[S["com_y"]] - y[S["centroid_y"]])
+    active = t >= settle_time
+    m["com_error_max_m"] = _max(com_err[active])
+    m["com_error_rms_m"] = _rms(com_err[active])
+    hand = y[[S["hand_x"], S["hand_y"], S["hand_z"]]]
+    goal = y[[S["hand_goal_x"], S["hand_goal_y"], S["hand_goal_z"]]]
+    hand_err = np.linalg.norm(hand - goal, axis=0)
+    m["hand_error_max_m"] = _max(hand_err)
+    m["hand_error_rms_m"] = _rms(hand_err)
+    hb = y[[S["hand_base_x"], S["hand_base_y"], S["hand_base_z"]]]
+    hb_goal = y[[S["hand_base_goal_x"], S["hand_base_goal_y"], S["hand_base_goal_z"]]]
+    m["hand_base_error_max_m"] = _max(np.linalg.norm(hb - hb_goal, axis=0))
+    post = y[S["posture_error"]]
+    post = post[np.isfinite(post)]
+    m["posture_error_final_rad"] = float(post[-1]) if post.size else None
+    if terrain.ramp_angle() > 0:
+        m["distance_climbed_m"] = float(max(terrain.distance_along_ramp(x)
+                                            for x in y[S["base_x"]]))
+    else:
+        m["distance_climbed_m"] = None
+    m["base_speed_max_mps"] = _max(np.hypot(y[S["base_vx"]], y[S["base_vy"]]))
+    m["wheel_slip_max_mps"] = _max(y[S["wheel_slip"]])
+    sat = y[S["saturated"]]
+    m["torque_saturation_fraction"] = float(np.mean(sat[np.isfinite(sat)])) if sat.size else None
+    m["tilt_max_deg"] = _max(y[S["tilt_deg"]])
+    if scenario.metrics:
+        keep = set(scenario.metrics) | {"fell", "sim_time_s", "wall_time_s", "realtime_factor"}
+        m = {k: v for k, v in m.items() if k in keep or k == "fell_time_s"}
+    return m

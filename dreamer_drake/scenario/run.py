@@ -1,0 +1,201 @@
+"""Builds and runs a scenario's diagram (DESIGN.md section 8): simulated robot,
+controller system, disturbances, operator events, probes, Meshcat."""
+
+from dataclasses import dataclass
+import math
+import sys
+import time
+
+import numpy as np
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.math import RigidTransform
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import LogVectorOutput
+
+from dreamer_drake.controller.controller_system import ControllerSystem
+from dreamer_drake.controller.paper_skills import builtin_skills
+from dreamer_drake.model import ControlModel
+from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
+from dreamer_drake.robot.simulated_robot import SimulatedRobot
+from dreamer_drake.scenario.disturbances import Disturbances
+from dreamer_drake.scenario.metrics import compute_metrics
+from dreamer_drake.scenario.metrics_probe import SIGNAL, MetricsProbe
+from dreamer_drake.skills.operator_events import OperatorEventSource
+from dreamer_drake.skills.skill_config import make_skill
+
+FALL_TILT_DEG = 45.0
+
+
+class GroundTouchDetector:
+    """True when a robot body other than the omni rollers is in contact (the base
+    column is the robot's only other collision geometry)."""
+
+    def __init__(self, robot):
+        self._robot = robot
+        sim = robot.sim
+        rollers = {b.index() for wheel in sim.rollers for b in wheel}
+        self._watched = {b for b in sim.plant.GetBodyIndices(sim.model_instance)
+                         if b not in rollers}
+
+    def Check(self, root_context) -> bool:
+        ctx = self._robot.GetMyContextFromRoot(root_context)
+        results = self._robot.GetOutputPort("contact_results").Eval(ctx)
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            if info.bodyA_index() in self._watched or info.bodyB_index() in self._watched:
+                return True
+        return False
+
+
+@dataclass
+class RunResult:
+    metrics: dict
+    times: np.ndarray  # (N,) log times
+    signals: np.ndarray  # (len(SIGNALS), N)
+    torques: np.ndarray  # (12, N)
+    fsm_transitions: list
+    diagram: object
+    context: object
+
+
+def make_skills(scenario) -> dict:
+    skills = builtin_skills()
+    for k, cfg in enumerate(scenario.skills):
+        skills[cfg.name] = make_skill(cfg, f"skills[{k}]")
+    if scenario.initial_skill not in skills:
+        raise ValueError(f"initial_skill: unknown skill '{scenario.initial_skill}', have "
+                         f"{sorted(skills)}")
+    for k, e in enumerate(scenario.events):
+        if e.kind == "start_skill" and e.skill not in skills:
+            raise ValueError(f"events[{k}].skill: unknown skill '{e.skill}', have {sorted(skills)}")
+    return skills
+
+
+def build(scenario, meshcat=None):
+    """The scenario's diagram; returns (diagram, parts) with the systems by name."""
+    scenario.Validate()
+    builder = DiagramBuilder()
+    robot = builder.AddNamedSystem("simulated_robot", SimulatedRobot(SimulatedPlantConfig(
+        plant=scenario.plant, rollers=scenario.rollers, terrain=scenario.terrain)))
+    model = ControlModel()
+    pose = scenario.initial_pose
+    skills = make_skills(scenario)
+    controller = builder.AddNamedSystem("controller_system", ControllerSystem(
+        model, skills, initial_skill=scenario.initial_skill,
+        period=scenario.controller_period, safety=scenario.safety,
+        state_source=scenario.state_source,
+        upper_body_enabled=scenario.upper_body_enabled,
+        base_enabled=scenario.base_enabled,
+        initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg))))
+    if scenario.state_source == "estimator":
+        builder.Connect(robot.GetOutputPort("sensor_bundle"),
+                        controller.GetInputPort("sensor_bundle"))
+    else:
+        builder.Connect(robot.GetOutputPort("true_state"), controller.GetInputPort("true_state"))
+        builder.Connect(robot.GetOutputPort("true_terrain_normals"),
+                        controller.GetInputPort("true_terrain_normals"))
+    builder.Connect(controller.GetOutputPort("motor_torques"),
+                    robot.GetInputPort("motor_torques"))
+    events = builder.AddNamedSystem("operator_events", OperatorEventSource(
+        list(scenario.events), meshcat=meshcat, skills=sorted(skills)))
+    builder.Connect(events.get_output_port(), controller.GetInputPort("operator_events"))
+    disturbances = builder.AddNamedSystem("disturbances", Disturbances(
+        robot.sim, scenario.disturbances))
+    builder.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
+    builder.Connect(disturbances.GetOutputPort("spatial_forces"),
+                    robot.GetInputPort("external_forces"))
+    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(model))
+    builder.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
+    builder.Connect(robot.GetOutputPort("true_terrain_normals"),
+                    probe.GetInputPort("true_terrain_normals"))
+    builder.Connect(controller.GetOutputPort("skill"), probe.GetInputPort("skill"))
+    builder.Connect(controller.GetOutputPort("task_status"), probe.GetInputPort("task_status"))
+    signal_log = LogVectorOutput(probe.get_output_port(), builder, scenario.log_period)
+    torque_log = LogVectorOutput(controller.GetOutputPort("motor_torques"), builder,
+                                 scenario.log_period)
+    if meshcat is not None:
+        from dreamer_drake.scenario.meshcat_overlay import AddMeshcatOverlay
+        MeshcatVisualizer.AddToBuilder(builder, robot.GetOutputPort("query_object"), meshcat,
+                                       MeshcatVisualizerParams(role=Role.kIllustration))
+        ContactVisualizer.AddToBuilder(builder, robot.GetOutputPort("contact_results"),
+                                       meshcat, ContactVisualizerParams(newtons_per_meter=400))
+        AddMeshcatOverlay(builder, meshcat, probe, controller)
+    diagram = builder.Build()
+    diagram.set_name(scenario.name or "scenario")
+    parts = dict(robot=robot, controller=controller, probe=probe, events=events,
+                 disturbances=disturbances, signal_log=signal_log, torque_log=torque_log,
+                 model=model)
+    return diagram, parts
+
+
+def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0.0,
+        html_path=None) -> RunResult:
+    diagram, parts = build(scenario, meshcat)
+    context = diagram.CreateDefaultContext()
+    robot = parts["robot"]
+    pose = scenario.initial_pose
+    robot.SetStanding(robot.GetMyMutableContextFromRoot(context), x=pose.x, y=pose.y,
+                      yaw=math.radians(pose.yaw_deg),
+                      joints={k: math.radians(v) for k, v in pose.joints_deg.items()})
+    simulator = Simulator(diagram, context)
+    simulator.set_target_realtime_rate(realtime_rate)
+    probe_ctx = parts["probe"].GetMyContextFromRoot(context)
+    fell = {"value": False, "t": None}
+    touches = GroundTouchDetector(robot)
+    if scenario.stop_on_fall:
+        next_check = [0.0]
+
+        def monitor(root_context):
+            # Checked every 10 ms of simulated time (the probe costs a kinematics pass).
+            if root_context.get_time() < next_check[0]:
+                return EventStatus.Succeeded()
+            next_check[0] = root_context.get_time() + 0.01
+            y = parts["probe"].get_output_port().Eval(probe_ctx)
+            if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
+                fell["value"], fell["t"] = True, root_context.get_time()
+                return EventStatus.ReachedTermination(diagram, "the robot fell")
+            return EventStatus.Succeeded()
+        simulator.set_monitor(monitor)
+    T = scenario.duration if duration is None else duration
+    if meshcat is not None and html_path:
+        parts_vis = [s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer)]
+        for v in parts_vis:
+            v.StartRecording()
+    show = sys.stderr.isatty() if progress is None else progress
+    wall0 = time.perf_counter()
+    simulator.Initialize()
+    step = max(0.05, min(0.5, T / 100))
+    t = 0.0
+    while t < T - 1e-9:
+        t = min(T, t + step)
+        status = simulator.AdvanceTo(t)
+        if show:
+            wall = time.perf_counter() - wall0
+            rate = context.get_time() / wall if wall > 0 else 0.0
+            bar = int(30 * context.get_time() / T)
+            sys.stderr.write(f"\r[{'#' * bar}{'.' * (30 - bar)}] t = {context.get_time():6.2f} s "
+                             f"/ {T:.2f} s  real-time x{rate:4.2f}")
+            sys.stderr.flush()
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            break
+    wall = time.perf_counter() - wall0
+    if show:
+        sys.stderr.write("\n")
+    if meshcat is not None and html_path:
+        for v in parts_vis:
+            v.StopRecording()
+            v.PublishRecording()
+        with open(html_path, "w") as f:
+            f.write(meshcat.StaticHtml())
+    log = parts["signal_log"].FindLog(context)
+    tlog = parts["torque_log"].FindLog(context)
+    fsm = parts["controller"].GetOutputPort("fsm_state").Eval(
+        parts["controller"].GetMyContextFromRoot(context))
+    metrics = compute_metrics(scenario, robot.sim.terrain, log.sample_times(), log.data(),
+                              tlog.data(), sim_time=context.get_time(), wall_time=wall,
+                              fell=fell["value"], fell_time=fell["t"],
+                              torque_limits=parts["model"].indices.effort_limits)
+    return RunResult(metrics, log.sample_times(), log.data(), tlog.data(),
+                     list(fsm.transitions), diagram, context)

@@ -1,0 +1,133 @@
+"""The Scenario: one YAML file that fully describes a runnable closed-loop diagram.
+Loaded with Drake's yaml_load_typed (unknown keys are errors); every field has a
+commented default here and a row in diagrams/README.md."""
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+from dreamer_drake.model.omni_rollers import OmniRollerConfig
+from dreamer_drake.model.simulated_plant import default_plant_config
+from dreamer_drake.model.terrain import TerrainConfig
+from dreamer_drake.scenario.disturbances import DisturbancesConfig
+from dreamer_drake.skills.operator_events import OperatorEvent
+from dreamer_drake.skills.skill_config import SkillConfig
+from dreamer_drake.skills.skill_fsm import SafetyConfig
+
+METRIC_NAMES = ("fell", "sim_time_s", "wall_time_s", "realtime_factor", "com_error_max_m",
+                "com_error_rms_m", "hand_error_max_m", "hand_error_rms_m",
+                "hand_base_error_max_m", "posture_error_final_rad", "distance_climbed_m",
+                "base_speed_max_mps", "wheel_slip_max_mps", "torque_saturation_fraction")
+
+
+@dataclass
+class InitialPoseConfig:
+    # Ground-plane position (m) and heading (deg) of the base; it stands on the terrain.
+    x: float = 0.0
+    y: float = 0.0
+    yaw_deg: float = 0.0
+    # Joint angles (deg) by name; unnamed joints 0, thorax follows the hip (the wire).
+    joints_deg: dict[str, float] = field(default_factory=lambda: {"right_j3": 90.0})
+
+
+@dataclass
+class Scenario:
+    # Free text.
+    name: str = ""
+    description: str = ""
+    # Simulated time (s).
+    duration: float = 10.0
+    # Controller period (s): the whole-body controller, state machine and estimator.
+    controller_period: float = 0.001
+    # Where the controller's state comes from: "estimator" (sensors) or "true_state".
+    state_source: str = "estimator"
+    # The simulated plant: Drake's settings (SAP, 1 ms), the omni rollers, the terrain.
+    plant: MultibodyPlantConfig = field(default_factory=default_plant_config)
+    rollers: OmniRollerConfig = field(default_factory=OmniRollerConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    initial_pose: InitialPoseConfig = field(default_factory=InitialPoseConfig)
+    # Extra skills (added to the built-in hold, safe, balance, kinesthetic,
+    # hand_tracking; a skill of the same name replaces the built-in one).
+    skills: list[SkillConfig] = field(default_factory=list)
+    # The skill requested at start, and the motor switches at start.
+    initial_skill: str = "hold"
+    upper_body_enabled: bool = False
+    base_enabled: bool = False
+    # Operator events over time (enable_upper_body, enable_base, start_skill, ...).
+    events: list[OperatorEvent] = field(default_factory=list)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    disturbances: DisturbancesConfig = field(default_factory=DisturbancesConfig)
+    # Metrics to report (empty: all that apply); names from METRIC_NAMES.
+    metrics: list[str] = field(default_factory=list)
+    # Sampling period of the logged signals (s).
+    log_period: float = 0.01
+    # Stop early when the robot falls (base tilt over 45 deg, or a body other than the
+    # wheels touches the ground).
+    stop_on_fall: bool = True
+
+    def Validate(self, where: str = "scenario") -> None:
+        if not self.duration > 0:
+            raise ValueError(f"{where}.duration: must be > 0 s, got {self.duration}")
+        if not (1e-4 <= self.controller_period <= 0.05):
+            raise ValueError(f"{where}.controller_period: {self.controller_period} s is out of "
+                             "range [0.0001, 0.05] s")
+        if self.state_source not in ("estimator", "true_state"):
+            raise ValueError(f"{where}.state_source: '{self.state_source}' unknown, allowed "
+                             "['estimator', 'true_state']")
+        if not self.log_period > 0:
+            raise ValueError(f"{where}.log_period: must be > 0 s")
+        self.terrain.Validate(f"{where}.terrain")
+        unknown = [m for m in self.metrics if m not in METRIC_NAMES]
+        if unknown:
+            raise ValueError(f"{where}.metrics: unknown {unknown}, allowed {list(METRIC_NAMES)}")
+        for k, e in enumerate(self.events):
+            e.Validate(f"{where}.events[{k}]")
+        for name, value in self.initial_pose.joints_deg.items():
+            if not math.isfinite(value):
+                raise ValueError(f"{where}.initial_pose.joints_deg.{name}: not finite")
+
+
+def load_scenario(path) -> Scenario:
+    """Loads and validates a scenario file; errors name the file and the field."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file not found: {path}")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    except RuntimeError as e:
+        raise ValueError(f"{path}: {e}") from None
+    try:
+        scenario.Validate()
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+    return scenario
+
+
+def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
+    """`--set key=value` overrides, e.g. terrain.slope_deg=16 or duration=5; the value is
+    parsed as YAML and the whole scenario is re-validated."""
+    import yaml
+    from pydrake.common.yaml import yaml_dump_typed
+    data = yaml.safe_load(yaml_dump_typed(scenario))
+    for item in overrides:
+        if "=" not in item:
+            raise ValueError(f"--set {item}: expected key=value")
+        key, value = item.split("=", 1)
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            if not isinstance(node, dict) or p not in node:
+                raise ValueError(f"--set {item}: no field '{p}' in the scenario")
+            node = node[p]
+        if not isinstance(node, dict):
+            raise ValueError(f"--set {item}: '{parts[-2]}' is not a section")
+        node[parts[-1]] = yaml.safe_load(value)
+    try:
+        result = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(data))
+    except RuntimeError as e:
+        raise ValueError(f"--set: {e}") from None
+    result.Validate()
+    return result
