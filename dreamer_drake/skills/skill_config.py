@@ -3,6 +3,7 @@ errors), and their construction into controller Skills."""
 
 from dataclasses import dataclass, field
 import math
+from typing import Optional
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
@@ -17,7 +18,7 @@ class HandPathConfig:
     corners by a minimum-jerk profile along each side (position, velocity and
     acceleration continuous)."""
     # Vertices (m), in the goal's frame (world for hand_position, base for hand_base).
-    vertices: list = field(default_factory=list)
+    vertices: list[list[float]] = field(default_factory=list)
     # Time per side (s).
     side_time: float = 2.0
     # Start time (s) and number of laps.
@@ -36,9 +37,9 @@ class TaskConfig:
     kd: float = 0.0
     # Goal values (empty: the task's default: CoM over the support centroid, posture
     # = the paper's nominal posture); hand_orientation: quaternion wxyz.
-    goal: list = field(default_factory=list)
+    goal: list[float] = field(default_factory=list)
     # A moving goal (hand tasks): overrides `goal`.
-    path: HandPathConfig | None = None
+    path: Optional[HandPathConfig] = None
     # Saturations: of the velocity demand (per axis) and of |u|; .inf = off.
     max_velocity: float = math.inf
     max_acceleration: float = math.inf
@@ -47,7 +48,7 @@ class TaskConfig:
     # joint task: the joint name.
     joint: str = ""
     # posture task: its joints (empty: waist, hip and the 7 arm joints).
-    joints: list = field(default_factory=list)
+    joints: list[str] = field(default_factory=list)
 
 
 @dataclass

@@ -43,7 +43,7 @@ class SafetyConfig:
     max_invalid_ticks: int = 20
     # Level names (e.g. "hand_base") whose infeasibility for `infeasible_ticks`
     # consecutive ticks triggers the safe skill.
-    infeasible_levels: list = field(default_factory=list)
+    infeasible_levels: list[str] = field(default_factory=list)
     infeasible_ticks: int = 200
     # The skill to switch to.
     safe_skill: str = "safe"
