@@ -363,7 +363,7 @@
     <child link="right_elbow_link"/>
     <origin xyz="0.00502 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-0.005235987755982988" upper="2.3177087504236297" effort="20" velocity="0.8726646259971648"/>
+    <limit lower="-0.005235987755982988" upper="2.3177972466484698" effort="20" velocity="0.8726646259971648"/>
   </joint>
 
   <!-- The wrist rotator's frame sits at the wrist; the forearm extends 0.277 m back
