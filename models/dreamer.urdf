@@ -321,7 +321,7 @@
     <child link="right_abductor_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="-1 0 0"/>
-    <limit lower="-0.41887902047863906" upper="2.6179938779914944" effort="40" velocity="0.5235987755982988"/>
+    <limit lower="-0.4188790204786391" upper="2.6179938779914944" effort="40" velocity="0.5235987755982988"/>
   </joint>
 
   <!-- The rotator's frame sits at the elbow end of the upper arm; the upper arm
@@ -385,7 +385,7 @@
     <child link="right_forearm_link"/>
     <origin xyz="0 0 -0.27747" rpy="0 0 0"/>
     <axis xyz="0 0 -1"/>
-    <limit lower="-0.8621926504780877" upper="4.003785205462842" effort="4" velocity="2.6179938779914944"/>
+    <limit lower="-0.8621926504851988" upper="4.0037853040749924" effort="4" velocity="2.6179938779914944"/>
   </joint>
 
   <link name="right_wrist_pitch_link">
