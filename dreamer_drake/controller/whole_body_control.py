@@ -233,7 +233,7 @@ class WholeBodyControl:
         if not skill.upper_body_enabled:
             tau = tau.copy()
             tau[3:] = 0.0
-        result.tau = np.clip(tau, -self.limits, self.limits)
+        result.tau = np.clip(tau, -self.limits, self.limits) if self.apply_torque_limits else tau
         if timing is not None:
             timing["torque_limits"] = time.perf_counter() - t2
         return result
