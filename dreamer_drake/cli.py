@@ -1,0 +1,58 @@
+"""The `dreamer-drake` console script.
+
+Each subcommand lives in its own module, which provides
+    add_arguments(parser)  -- declares the subcommand's options on an argparse parser;
+    main(args) -> int      -- runs it (raises UsageError for a bad option value).
+To add a subcommand, add one line to SUBCOMMANDS.
+"""
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+SUBCOMMANDS = {
+    "view": ("dreamer_drake.view", "show the robot standing on a terrain in Meshcat"),
+}
+
+PROG = "dreamer-drake"
+
+
+class UsageError(Exception):
+    """A bad command-line option value; the message names the option and its allowed
+    range. Reported on one line with exit code 2 (argparse's code for usage errors)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    # One-line errors: "<prog>: error: <message> (see <prog> --help)".
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog=PROG, description="Prioritized whole-body compliant control "
+                     "of the Dreamer wheeled humanoid on Drake.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                parser_class=_Parser)
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(p)
+        p.set_defaults(_main=module.main, _parser=p)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args._main(args) or 0
+    except UsageError as e:
+        args._parser.error(str(e))
+
+
+if __name__ == "__main__":
+    # Run through the package's module so that UsageError is the one the subcommand
+    # modules import (python -m would otherwise make this file a second module).
+    from dreamer_drake.cli import main as _main
+    sys.exit(_main())
