@@ -13,6 +13,8 @@ import sys
 # name -> (module, one-line help)
 SUBCOMMANDS = {
     "view": ("dreamer_drake.view", "show the robot standing on a terrain in Meshcat"),
+    "simulate": ("dreamer_drake.simulate", "run a scenario (diagrams/*.yaml), print its metrics"),
+    "benchmark": ("dreamer_drake.benchmark_command", "time the controller and estimator ticks"),
 }
 
 PROG = "dreamer-drake"

@@ -73,4 +73,39 @@ def AddMeshcatOverlay(builder, meshcat, probe, controller):
     builder.Connect(robot.GetOutputPort("true_state"), tri.GetInputPort("true_state"))
     builder.Connect(robot.GetOutputPort("true_terrain_normals"),
                     tri.GetInputPort("true_terrain_normals"))
+    builder.AddNamedSystem("gain_sliders", GainSliders(meshcat, controller.fsm))
     return overlay
+
+
+class GainSliders(LeafSystem):
+    """Meshcat sliders for the main gains; a moved slider sets that parameter in every
+    skill of the state machine that has the task (SkillFSM.SetParameter), so it acts
+    on the running diagram from the next controller tick."""
+
+    SLIDERS = (("com.kp", 0.0, 100.0), ("com.kd", 0.0, 40.0),
+               ("hand_base.kp", 0.0, 400.0), ("hand_base.kd", 0.0, 60.0),
+               ("hand.kp", 0.0, 400.0), ("posture.kp", 0.0, 200.0),
+               ("base.kd", 0.0, 30.0))
+
+    def __init__(self, meshcat, fsm, period=0.1):
+        super().__init__()
+        self._meshcat, self._fsm = meshcat, fsm
+        self._sliders = []
+        params = fsm.Parameters()
+        for key, lo, hi in self.SLIDERS:
+            values = [v for k, v in params.items() if k.split(".", 1)[1] == key]
+            if not values:
+                continue
+            meshcat.AddSlider(key, lo, hi, (hi - lo) / 200.0, float(values[0]))
+            self._sliders.append([key, float(values[0])])
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._Poll)
+
+    def _Poll(self, context):
+        for entry in self._sliders:
+            key, last = entry
+            value = self._meshcat.GetSliderValue(key)
+            if value != last:
+                entry[1] = value
+                for full in self._fsm.Parameters():
+                    if full.split(".", 1)[1] == key:
+                        self._fsm.SetParameter(full, value)

@@ -1,0 +1,17 @@
+"""`dreamer-drake benchmark [--json PATH] [--ticks N]`."""
+
+from dreamer_drake.cli import UsageError
+
+
+def add_arguments(parser):
+    parser.add_argument("--json", metavar="PATH", help="write the figures as JSON")
+    parser.add_argument("--ticks", type=int, default=2000, help="controller ticks timed")
+    parser.add_argument("--quick", action="store_true", help="few ticks (a smoke run)")
+
+
+def main(args) -> int:
+    if args.ticks < 100:
+        raise UsageError(f"--ticks: at least 100, got {args.ticks}")
+    from dreamer_drake.benchmark import run_benchmark
+    run_benchmark(ticks=args.ticks, json_path=args.json, quick=args.quick)
+    return 0
