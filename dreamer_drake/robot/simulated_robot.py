@@ -9,6 +9,9 @@
   out  true_terrain_normals  9, the true terrain normal under each wheel
   out  plant_state        the full simulated plant state (rollers included)
   out  query_object, contact_results   for visualization and metrics
+  out  sensor_bundle      46, what the controller side reads (sensor_bundle.py): base
+                          IMU, encoders, applied torques, motor enable; sampled at the
+                          sensor rate with the noise of the SensorConfig (sensors.py)
 """
 
 import numpy as np
@@ -21,6 +24,7 @@ from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer, SimulatedPlantConfig
 from dreamer_drake.model.state_map import PlantToControlState, motor_to_actuation_matrix
+from dreamer_drake.robot.sensors import AddSimulatedSensors, SensorConfig
 
 
 class TrueTerrainNormals(LeafSystem):
@@ -52,10 +56,12 @@ class TrueTerrainNormals(LeafSystem):
 
 
 class SimulatedRobot(Diagram):
-    def __init__(self, config: SimulatedPlantConfig | None = None):
+    def __init__(self, config: SimulatedPlantConfig | None = None,
+                 sensor_config: SensorConfig | None = None):
         super().__init__()
         builder = DiagramBuilder()
         self.config = config or SimulatedPlantConfig()
+        self.sensor_config = sensor_config or SensorConfig()
         self.sim = AddSimulatedDreamer(builder, self.config)
         plant, instance = self.sim.plant, self.sim.model_instance
         self.plant = plant
@@ -78,6 +84,9 @@ class SimulatedRobot(Diagram):
         builder.ExportOutput(plant.get_state_output_port(), "plant_state")
         builder.ExportOutput(self.sim.scene_graph.get_query_output_port(), "query_object")
         builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+        self.sensors = AddSimulatedSensors(builder, self.sim, sat.get_output_port(),
+                                           self.sensor_config)
+        builder.ExportOutput(self.sensors.sampler.get_output_port(), "sensor_bundle")
         builder.BuildInto(self)
         self.set_name("simulated_robot")
 
