@@ -1,0 +1,604 @@
+"""The state estimator: sensor bundle in; the control model's state (q, v), the per-wheel
+terrain normals and a status out (DESIGN.md section 5).
+
+Ports
+  in   sensor_bundle      46, robot/sensor_bundle.py layout
+  out  estimated_state    q (20) then v (19) of the control model: exactly the layout
+                          of SimulatedRobot's true_state
+  out  terrain_normals    9, the unit terrain normal under wheel i in rows 3i..3i+2
+  out  estimator_status   AbstractValue[EstimatorStatus]
+
+It is a discrete system: one periodic unrestricted update per sensor sample (default
+period 1 ms); the outputs are the state of the last tick (zero-order hold).
+
+Per tick (EstimatorCore.Step):
+1. Checks. IMU: every value finite, |gyro| <= gyro_max, accel_min <= |accel| <=
+   accel_max, and not frozen (the 6 IMU values bitwise identical to the previous
+   sample for more than imu_frozen_ticks consecutive ticks). Encoders, per joint:
+   finite, |qd| <= margin * qd_max + floor / dt, and no jump: |q - q_good| <= margin *
+   qd_max * dt * (1 + ticks since q_good) + floor, where q_good is the joint's last
+   accepted sample and qd_max its velocity limit from the model. (A persistent offset
+   is therefore accepted once it is within what the joint could have travelled since.)
+2. Initialization (the robot must be at rest for init_samples good IMU samples, 0.1 s
+   by default): the mean specific force gives roll and pitch (init_from_accelerometer),
+   the mean gyro reading gives the gyro bias (calibrate_gyro_bias); yaw is the given
+   initial heading, the base position the given initial position. Before that the
+   state is the initial guess (level) and the status is not valid.
+3. Orientation: a Mahony complementary filter on SO(3) in the IMU (= base_link) frame:
+       w = gyro - b,   vhat = R^T (g e_z + c a_lp) / |.|,   e = (f / |f|) x vhat,
+       w_c = w + kp e,   q <- q (x) exp(w_c dt / 2),   b <- b - ki e dt,
+   with f the accelerometer's specific force, a_lp the low-passed linear acceleration
+   of the base from the odometry (c = accel_compensation, 0 or 1, removes the
+   base's own acceleration from the gravity direction while driving), the correction
+   skipped when ||f| - |g e_z + c a_lp|| > accel_gate. The error dynamics of roll and
+   pitch are those of a PI loop, theta'' + kp theta' + ki theta = 0 (kp = 2 rad/s:
+   time constant 0.5 s; ki = 0.02 rad/s^2). Yaw is not observable from gravity: the
+   heading is the integrated gyro (bias calibrated at start), it drifts with the
+   residual bias.
+4. Base twist (odometry) through the constraint model: with the new orientation and
+   the encoder joint speeds, J_c v = 0 (MakeDreamerConstraints, 3 rolling + 3 normal
+   rows; the wire row is met by q_thorax = q_hip) is solved for the base part:
+   angular_velocity_source "gyro" (default): w = R (gyro - b) and the linear velocity
+   is the least-squares solution of the 6 wheel rows; "constraints": all 6 base
+   velocities from the 6 wheel rows.
+5. Base position: p += v_lin dt.
+6. Thorax from the wire: q_thorax = q_hip, qd_thorax = qd_hip (the thorax encoder is
+   read and checked, not used).
+7. Terrain normals: "base_plane" (no terrain map): every wheel gets the base's z axis
+   of the estimated orientation, exact when the three wheels are on one plane. With a
+   terrain map (Estimator(terrain=...), any object with normal(x, y), e.g. the
+   simulated robot's model.terrain.Terrain): each wheel gets the map's normal at its
+   estimated wheel-centre (x, y), as SimulatedRobot's true_terrain_normals does; the
+   map is then wrong only by the odometry's position error (near the edge of the
+   ramp a wheel switches a few cm early or late). While the wheels straddle the edge
+   between the flat board and the ramp the base plane is an average plane: without a
+   map each normal is wrong by up to the ramp angle (the wheel alone on its surface)
+   while the transition lasts.
+
+Faults: a bad IMU sample is not used: the orientation is held (the odometry goes on
+with the held orientation); a bad encoder sample of a joint is replaced by that joint's
+last good sample and, if a wheel is bad, the base position is held (no integration)
+and the base twist is the last good one. Any exception inside a tick (e.g. a singular
+constraint matrix) is caught: the whole estimate is held and the fault counted. The
+status reports valid (initialized and no fault this tick), the faults counted in ticks
+by kind, the faults active this tick and the last fault's message and time. The
+estimate recovers by itself when good data returns.
+
+Run-time parameters (Drake numeric parameters of the context, see EstimatorGains and
+Estimator.SetGains / GetGains): the filter gains kp, ki, accel_compensation,
+accel_gate, accel_lowpass_tau; and the initial pose (SetInitialPose), used at
+initialization.
+"""
+
+from dataclasses import dataclass, field, fields, replace
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RollPitchYaw
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from dreamer_drake.constraints import WheelContactPoint
+from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WHEEL_JOINTS, WIRE
+from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
+
+GRAVITY = 9.81
+ANGULAR_VELOCITY_SOURCES = ("gyro", "constraints")
+FAULT_KINDS = ("imu_nonfinite", "imu_range", "imu_frozen", "encoder_nonfinite",
+               "encoder_jump", "encoder_velocity", "internal")
+
+
+@dataclass
+class EstimatorGains:
+    """Run-time parameters of the orientation filter (a Drake numeric parameter)."""
+    # Proportional gain of the accelerometer correction (rad/s): roll/pitch error
+    # time constant 1 / kp.
+    kp: float = 2.0
+    # Integral gain (rad/s^2): gyro bias estimation from the same error (roll/pitch
+    # axes; the bias about gravity is not observable).
+    ki: float = 0.02
+    # 1: subtract the base's linear acceleration (from the odometry) from the
+    # accelerometer reading before taking it as gravity; 0: do not.
+    accel_compensation: float = 1.0
+    # Skip the correction when ||f| - |g + a|| exceeds this (m/s^2): shocks, bumps.
+    accel_gate: float = 1.5
+    # Time constant (s) of the first-order low-pass on the accelerometer reading and,
+    # matched, on the odometry's acceleration: the base vibrates on the rollers.
+    accel_filter_tau: float = 0.1
+
+    def ToVector(self) -> np.ndarray:
+        return np.array([getattr(self, f.name) for f in fields(self)], float)
+
+    @staticmethod
+    def FromVector(x) -> "EstimatorGains":
+        return EstimatorGains(*[float(v) for v in x])
+
+    def Validate(self, where="estimator.gains") -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{where}.{f.name}: must be finite and >= 0, got {value}")
+        if not self.accel_filter_tau > 0:
+            raise ValueError(f"{where}.accel_filter_tau: must be > 0 s")
+
+
+@dataclass
+class EstimatorConfig:
+    # Tick period (s): the sensor rate.
+    period: float = 0.001
+    # Good IMU samples averaged at start (the robot at rest): 0.2 s at 1 kHz.
+    init_samples: int = 200
+    # Roll and pitch at start from the mean accelerometer reading (False: start from
+    # the level guess and let the filter converge, time constant 1 / kp).
+    init_from_accelerometer: bool = True
+    # Gyro bias about gravity at start from the mean gyro reading (False: zero); the
+    # bias about the other two axes is estimated by the filter's integral term.
+    calibrate_gyro_bias: bool = True
+    # Base angular velocity: "gyro" (bias-corrected gyro) or "constraints" (J_c v = 0).
+    angular_velocity_source: str = "gyro"
+    # Default filter gains (run-time parameters of the context).
+    gains: EstimatorGains = field(default_factory=EstimatorGains)
+    # IMU checks: bitwise-repeated samples tolerated (ticks; 0: no frozen check; an
+    # IMU slower than the tick rate repeats samples legitimately), |gyro| limit
+    # (rad/s) and plausible range of |accel| (m/s^2).
+    imu_frozen_ticks: int = 10
+    gyro_max: float = 35.0
+    accel_min: float = 2.0
+    accel_max: float = 160.0
+    # Encoder checks: margin on the model's joint velocity limits and an absolute
+    # floor (rad) for the jump test (quantization, fast passive motion).
+    encoder_margin: float = 5.0
+    encoder_floor: float = 2e-3
+
+    def Validate(self, where="estimator") -> None:
+        if not self.period > 0:
+            raise ValueError(f"{where}.period: must be > 0 s, got {self.period}")
+        if not (isinstance(self.init_samples, int) and self.init_samples >= 1):
+            raise ValueError(f"{where}.init_samples: must be an integer >= 1, got "
+                             f"{self.init_samples}")
+        if self.angular_velocity_source not in ANGULAR_VELOCITY_SOURCES:
+            raise ValueError(f"{where}.angular_velocity_source: unknown "
+                             f"'{self.angular_velocity_source}', allowed "
+                             f"{list(ANGULAR_VELOCITY_SOURCES)}")
+        if not (isinstance(self.imu_frozen_ticks, int) and self.imu_frozen_ticks >= 0):
+            raise ValueError(f"{where}.imu_frozen_ticks: must be an integer >= 0")
+        if not (0 < self.accel_min < self.accel_max):
+            raise ValueError(f"{where}: need 0 < accel_min < accel_max")
+        if not (self.gyro_max > 0 and self.encoder_margin >= 1 and self.encoder_floor >= 0):
+            raise ValueError(f"{where}: need gyro_max > 0, encoder_margin >= 1, "
+                             "encoder_floor >= 0")
+        self.gains.Validate(f"{where}.gains")
+
+
+@dataclass(frozen=True)
+class EstimatorStatus:
+    t: float = 0.0
+    valid: bool = False  # initialized and no fault in this tick
+    initialized: bool = False
+    faults: dict = field(default_factory=dict)  # kind -> ticks flagged so far
+    active: tuple = ()  # fault kinds of this tick
+    last_fault: str = ""  # message of the last fault
+    last_fault_time: float = float("nan")
+
+    def count(self, kind: str) -> int:
+        return self.faults.get(kind, 0)
+
+    # Never mutated (a new one is made per tick): the context's copies can share it.
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+class _Layout:
+    """Slices of the estimator's discrete state vector."""
+
+    def __init__(self, nq, nv, n_enc):
+        sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3), ("v_lin_prev", 3),
+                 ("acc_lp", 3), ("acc_f", 3), ("enc_q", n_enc), ("enc_v", n_enc), ("enc_since", n_enc),
+                 ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
+                 ("init_gyro", 3), ("initialized", 1)]
+        start = 0
+        for name, n in sizes:
+            setattr(self, name, slice(start, start + n))
+            start += n
+        self.x = slice(0, nq + nv)
+        self.size = start
+
+
+def quat_multiply(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def quat_to_matrix(q):
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def quat_exp(w, dt):
+    """Unit quaternion of the rotation w * dt (body frame)."""
+    angle = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2) * dt
+    if angle < 1e-12:
+        return np.array([1.0, 0.5 * w[0] * dt, 0.5 * w[1] * dt, 0.5 * w[2] * dt])
+    s = math.sin(0.5 * angle) / (angle / dt)
+    return np.array([math.cos(0.5 * angle), s * w[0], s * w[1], s * w[2]])
+
+
+def roll_pitch_from_specific_force(f) -> tuple[float, float]:
+    """Roll and pitch (Drake's RollPitchYaw, R = Rz(yaw) Ry(pitch) Rx(roll)) of a body at
+    rest whose accelerometer reads f (body frame): f / |f| = R^T e_z."""
+    return (math.atan2(f[1], f[2]), math.atan2(-f[0], math.hypot(f[1], f[2])))
+
+
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+class EstimatorCore:
+    """The estimator's arithmetic, independent of the systems framework: Step() maps
+    (state vector, sensor bundle, gains, initial pose) to the next state and status."""
+
+    def __init__(self, model, config: EstimatorConfig | None = None, terrain=None):
+        self.config = config or EstimatorConfig()
+        self.config.Validate()
+        self.model = model
+        self.terrain = terrain
+        idx = model.indices
+        self.nq, self.nv = model.nq, model.nv
+        self.layout = _Layout(self.nq, self.nv, len(ENCODER_JOINTS))
+        self.dt = float(self.config.period)
+        self._ctx = model.plant.CreateDefaultContext()
+        self._base_q = idx.base_q
+        self._quat = idx.base_q[:4]
+        self._pos = idx.base_q[4:7]
+        self._base_v = idx.base_v
+        self._enc_q = idx.q_indices(ENCODER_JOINTS)
+        self._enc_v = idx.v_indices(ENCODER_JOINTS)
+        self._vlim = np.array([idx.joints[n].velocity_limit for n in ENCODER_JOINTS])
+        self._wheels = np.array([ENCODER_JOINTS.index(n) for n in WHEEL_JOINTS])
+        self._hip = ENCODER_JOINTS.index(WIRE[0])
+        self._thorax = ENCODER_JOINTS.index(WIRE[1])
+        self._q_thorax = idx.joints[WIRE[1]].q
+        self._q_hip = idx.joints[WIRE[0]].q
+        self._v_thorax = idx.joints[WIRE[1]].v
+        self._v_hip = idx.joints[WIRE[0]].v
+        self._J_lin = self._base_v[3:6]
+        self._J_ang = self._base_v[0:3]
+        joint_cols = np.ones(self.nv, bool)
+        joint_cols[self._base_v] = False
+        self._joint_cols = np.flatnonzero(joint_cols)
+        self._wheel_bodies = model.wheel_bodies
+        self._wheel_points = [WheelContactPoint(model, i) for i in range(len(WHEEL_JOINTS))]
+
+    # ---- initial state -------------------------------------------------------------
+    def DefaultState(self, initial_pose) -> np.ndarray:
+        """The state before the first sample: level, at the initial pose, joints zero."""
+        L = self.layout
+        s = np.zeros(L.size)
+        q = self.model.plant.GetDefaultPositions().copy()
+        x, y, z, yaw = initial_pose
+        q[self._quat] = [math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)]
+        q[self._pos] = [x, y, z]
+        s[L.q] = q
+        s[L.normals] = np.tile([0.0, 0.0, 1.0], 3)
+        s[L.enc_since] = 1e12  # no good sample yet: any first sample is accepted
+        s[L.imu_last] = np.nan
+        return s
+
+    # ---- one tick ------------------------------------------------------------------
+    def Step(self, s: np.ndarray, bundle: np.ndarray, gains: EstimatorGains,
+             initial_pose, status: EstimatorStatus, t: float):
+        """Returns (next state, status). Never raises."""
+        active, messages = [], []
+        try:
+            s_new = self._Step(s.copy(), np.asarray(bundle, float), gains, initial_pose,
+                               active, messages)
+            if not np.all(np.isfinite(s_new[self.layout.x])):
+                raise FloatingPointError("non-finite estimate")
+        except Exception as err:  # noqa: BLE001 - no exception may escape a tick
+            s_new = s.copy()
+            active.append("internal")
+            messages.append(f"internal: {type(err).__name__}: {err}")
+        initialized = bool(s_new[self.layout.initialized][0] > 0.5)
+        faults = status.faults
+        if active:
+            faults = dict(faults)
+            for kind in active:
+                faults[kind] = faults.get(kind, 0) + 1
+        status = EstimatorStatus(
+            t=t, valid=initialized and not active, initialized=initialized,
+            faults=faults, active=tuple(active),
+            last_fault="; ".join(messages) if messages else status.last_fault,
+            last_fault_time=t if messages else status.last_fault_time)
+        return s_new, status
+
+    def _CheckImu(self, s, gyro, acc, active, messages) -> bool:
+        L, c = self.layout, self.config
+        sample = np.concatenate([gyro, acc])
+        same = bool(np.array_equal(sample, s[L.imu_last]))
+        s[L.imu_repeat] = s[L.imu_repeat] + 1 if same else 0
+        s[L.imu_last] = sample
+        if not np.all(np.isfinite(sample)):
+            active.append("imu_nonfinite")
+            messages.append(f"imu_nonfinite: gyro {gyro}, accel {acc}")
+            return False
+        a = float(np.linalg.norm(acc))
+        if float(np.linalg.norm(gyro)) > c.gyro_max or not (c.accel_min <= a <= c.accel_max):
+            active.append("imu_range")
+            messages.append(f"imu_range: |gyro| {np.linalg.norm(gyro):.3g} rad/s, "
+                            f"|accel| {a:.3g} m/s^2")
+            return False
+        if c.imu_frozen_ticks > 0 and s[L.imu_repeat][0] > c.imu_frozen_ticks:
+            active.append("imu_frozen")
+            messages.append(f"imu_frozen: the same sample for {int(s[L.imu_repeat][0]) + 1} "
+                            "ticks")
+            return False
+        return True
+
+    def _CheckEncoders(self, s, q_in, v_in, active, messages):
+        """Accepts each joint's sample or keeps its last good one; returns (q, v, ok)."""
+        L, c, dt = self.layout, self.config, self.dt
+        q_good, v_good, since = s[L.enc_q], s[L.enc_v], s[L.enc_since]
+        finite = np.isfinite(q_in) & np.isfinite(v_in)
+        with np.errstate(invalid="ignore"):
+            jump_limit = c.encoder_margin * self._vlim * dt * (1.0 + since) + c.encoder_floor
+            jump = finite & ~(np.abs(q_in - q_good) <= jump_limit)
+            fast = finite & ~jump & ~(np.abs(v_in) <= c.encoder_margin * self._vlim
+                                      + c.encoder_floor / dt)
+        ok = finite & ~jump & ~fast
+        for kind, bad in (("encoder_nonfinite", ~finite), ("encoder_jump", jump),
+                          ("encoder_velocity", fast)):
+            if np.any(bad):
+                names = [ENCODER_JOINTS[i] for i in np.flatnonzero(bad)]
+                active.append(kind)
+                messages.append(f"{kind}: {', '.join(names)}")
+        q = np.where(ok, q_in, q_good)
+        v = np.where(ok, v_in, v_good)
+        s[L.enc_q] = q
+        s[L.enc_v] = v
+        s[L.enc_since] = np.where(ok, 0.0, since + 1.0)
+        return q, v, ok
+
+    def _Step(self, s, bundle, gains, initial_pose, active, messages):
+        L, c, dt, B = self.layout, self.config, self.dt, SENSOR_BUNDLE
+        if bundle.shape != (SENSOR_BUNDLE_SIZE,):
+            raise ValueError(f"sensor bundle has shape {bundle.shape}, expected "
+                             f"({SENSOR_BUNDLE_SIZE},)")
+        gyro, acc = bundle[B.gyro], bundle[B.accelerometer]
+        imu_ok = self._CheckImu(s, gyro, acc, active, messages)
+        enc_q, enc_v, enc_ok = self._CheckEncoders(
+            s, bundle[B.encoder_positions], bundle[B.encoder_velocities], active, messages)
+        wheels_ok = bool(np.all(enc_ok[self._wheels]))
+        q = s[L.q].copy()
+        v = s[L.v].copy()
+        q[self._enc_q] = enc_q
+        v[self._enc_v] = enc_v
+        q[self._q_thorax] = q[self._q_hip]  # the wire
+        v[self._v_thorax] = v[self._v_hip]
+        if s[L.initialized][0] < 0.5:
+            if imu_ok:
+                s[L.init_count] += 1
+                s[L.init_acc] += acc
+                s[L.init_gyro] += gyro
+            x0, y0, z0, yaw0 = initial_pose
+            n = s[L.init_count][0]
+            # Roll and pitch from the running mean of the accelerometer (provisional
+            # until the window is full), yaw the given heading.
+            roll, pitch = (roll_pitch_from_specific_force(s[L.init_acc] / n)
+                           if c.init_from_accelerometer and n > 0 else (0.0, 0.0))
+            quat = RollPitchYaw(roll, pitch, yaw0).ToQuaternion()
+            q[self._quat] = [quat.w(), quat.x(), quat.y(), quat.z()]
+            if n >= c.init_samples:
+                # Only the bias about gravity (which the accelerometer cannot observe)
+                # is taken from the window's mean gyro reading: the other two axes are
+                # left to the integral term, since a robot settling on its wheels
+                # rocks during the window and its rocking rate would enter the bias
+                # (0.2 deg in 0.2 s after placement on the ramp = 0.017 rad/s, a
+                # steady tilt error of 0.5 deg with kp = 2).
+                g_dir = s[L.init_acc] / np.linalg.norm(s[L.init_acc])
+                mean_gyro = s[L.init_gyro] / n
+                s[L.bias] = (mean_gyro @ g_dir) * g_dir if c.calibrate_gyro_bias else 0.0
+                s[L.acc_f] = s[L.init_acc] / n
+                s[L.initialized] = 1.0
+            q[self._pos] = [x0, y0, z0]
+            v[self._base_v] = 0.0
+            s[L.q], s[L.v] = q, v
+            s[L.normals] = self._Normals(q)
+            return s
+        # Orientation (Mahony).
+        quat = q[self._quat]
+        R = quat_to_matrix(quat)
+        if imu_ok:
+            w = gyro - s[L.bias]
+            # Low-pass of the accelerometer whose state turns with the body (from the
+            # gyro), so it smooths vibration without lagging a rotation.
+            alpha = dt / (gains.accel_filter_tau + dt)
+            f = s[L.acc_f]
+            f = f - dt * _cross(w, f)
+            f = f + alpha * (acc - f)
+            s[L.acc_f] = f
+            a_ref = np.array([0.0, 0.0, GRAVITY]) + gains.accel_compensation * s[L.acc_lp]
+            a_ref_norm = float(np.linalg.norm(a_ref))
+            w_c = w.copy()
+            if abs(float(np.linalg.norm(f)) - a_ref_norm) <= gains.accel_gate:
+                # Linear in f (not f / |f|): zero-mean vibration averages out.
+                e = _cross(f, R.T @ a_ref) / (a_ref_norm * a_ref_norm)
+                w_c += gains.kp * e
+                s[L.bias] -= gains.ki * e * dt
+            quat = quat_multiply(quat, quat_exp(w_c, dt))
+            quat /= np.linalg.norm(quat)
+            q[self._quat] = quat
+            R = quat_to_matrix(quat)
+            omega_world = R @ w
+        else:
+            omega_world = v[self._J_ang].copy()  # the last good one
+        # Base twist from the constraint model, position by integration.
+        if wheels_ok:
+            v_lin, omega = self._Odometry(q, v, s[L.normals], omega_world)
+            if c.angular_velocity_source == "constraints":
+                omega_world = omega
+            v[self._J_ang] = omega_world
+            v[self._J_lin] = v_lin
+            q[self._pos] = q[self._pos] + v_lin * dt
+            a_raw = (v_lin - s[L.v_lin_prev]) / dt
+            alpha = dt / (gains.accel_filter_tau + dt)
+            s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
+            s[L.v_lin_prev] = v_lin
+        else:
+            v[self._J_ang] = omega_world  # linear part: the last good one, p held
+        s[L.q], s[L.v] = q, v
+        s[L.normals] = self._Normals(q)
+        return s
+
+    def WheelRows(self, q, normals) -> np.ndarray:
+        """The 6 wheel rows of J_c (3 rolling, then 3 normal; the same rows as
+        MakeDreamerConstraints, wire left out) at positions q, computed without the
+        J̇v terms the controller needs and the estimator does not."""
+        plant, ctx, W = self.model.plant, self._ctx, self.model.world_frame
+        plant.SetPositions(ctx, q)
+        rows = np.empty((6, self.nv))
+        for i, wheel in enumerate(self._wheel_points):
+            X_WF = plant.EvalBodyPoseInWorld(ctx, wheel.body)
+            R_WF = X_WF.rotation().matrix()
+            a = R_WF[:, 2]
+            n = normals[3 * i:3 * i + 3]
+            n = n / math.sqrt(n @ n)
+            sn = n - (n @ a) * a
+            c_hat = sn / math.sqrt(sn @ sn)
+            u = _cross(a, n)
+            u /= math.sqrt(u @ u)
+            p_F = np.zeros((3, 2))
+            p_F[:, 1] = R_WF.T @ (-wheel.radius * c_hat)
+            J = plant.CalcJacobianTranslationalVelocity(
+                ctx, JacobianWrtVariable.kV, wheel.frame, p_F, W, W)
+            rows[i] = u @ J[3:6]
+            rows[3 + i] = n @ J[0:3]
+        return rows
+
+    def _Odometry(self, q, v, normals, omega_world):
+        """Base (linear velocity, angular velocity) in world from J_c v = 0."""
+        J = self.WheelRows(q, normals)
+        rhs = -J[:, self._joint_cols] @ v[self._joint_cols]
+        J_b = J[:, self._base_v]
+        if self.config.angular_velocity_source == "gyro":
+            v_lin = np.linalg.lstsq(J_b[:, 3:6], rhs - J_b[:, 0:3] @ omega_world,
+                                    rcond=None)[0]
+            return v_lin, omega_world
+        twist = np.linalg.solve(J_b, rhs)
+        return twist[3:6], twist[0:3]
+
+    def _Normals(self, q) -> np.ndarray:
+        R = quat_to_matrix(q[self._quat])
+        if self.terrain is None:
+            return np.tile(R[:, 2], 3)
+        plant, ctx = self.model.plant, self._ctx
+        plant.SetPositions(ctx, q)
+        out = []
+        for body in self._wheel_bodies:
+            p = plant.EvalBodyPoseInWorld(ctx, body).translation()
+            n = np.asarray(self.terrain.normal(p[0], p[1]), float)
+            out.append(n / np.linalg.norm(n))
+        return np.concatenate(out)
+
+
+class Estimator(LeafSystem):
+    """The estimator as a discrete LeafSystem (see the module docstring).
+
+    model: the control model (ControlModel); its plant is used, never its context.
+    config: EstimatorConfig. initial_pose: (x, y, yaw) of the base on the ground, or
+    (x, y, z, yaw) of base_link's origin; z defaults to the terrain map's height at
+    (x, y), else 0. terrain: optional terrain map (normal(x, y), height(x, y)).
+    """
+
+    def __init__(self, model, config: EstimatorConfig | None = None, initial_pose=None,
+                 terrain=None):
+        super().__init__()
+        self.core = EstimatorCore(model, config, terrain)
+        self.config = self.core.config
+        self.model = model
+        L = self.core.layout
+        self._bundle_in = self.DeclareVectorInputPort("sensor_bundle", SENSOR_BUNDLE_SIZE)
+        self._gains_index = self.DeclareNumericParameter(
+            BasicVector(self.config.gains.ToVector()))
+        self._pose_index = self.DeclareNumericParameter(
+            BasicVector(self._PoseVector(initial_pose, terrain)))
+        self._state = self.DeclareDiscreteState(
+            self.core.DefaultState(self._PoseVector(initial_pose, terrain)))
+        self._status = self.DeclareAbstractState(AbstractValue.Make(
+            EstimatorStatus()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.config.period, 0.0, self._Update)
+        nx = model.nq + model.nv
+        self.DeclareVectorOutputPort(
+            "estimated_state", nx,
+            lambda ctx, out: out.SetFromVector(ctx.get_discrete_state(self._state).value()[L.x]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "terrain_normals", 9,
+            lambda ctx, out: out.SetFromVector(
+                ctx.get_discrete_state(self._state).value()[L.normals]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("estimator_status", self._status)
+
+    @staticmethod
+    def _PoseVector(initial_pose, terrain) -> np.ndarray:
+        if initial_pose is None:
+            initial_pose = (0.0, 0.0, 0.0)
+        p = [float(v) for v in initial_pose]
+        if len(p) == 3:
+            x, y, yaw = p
+            z = float(terrain.height(x, y)) if terrain is not None else 0.0
+            return np.array([x, y, z, yaw])
+        if len(p) == 4:
+            return np.array(p)
+        raise ValueError(f"initial_pose: (x, y, yaw) or (x, y, z, yaw), got {initial_pose}")
+
+    # ---- run-time parameters -------------------------------------------------------
+    def GetGains(self, context) -> EstimatorGains:
+        return EstimatorGains.FromVector(
+            context.get_numeric_parameter(self._gains_index).get_value())
+
+    def SetGains(self, context, gains: EstimatorGains | None = None, **changes) -> None:
+        """Sets the filter gains of `context` (this system's context): a whole
+        EstimatorGains or single fields, e.g. SetGains(ctx, kp=1.0)."""
+        gains = replace(gains or self.GetGains(context), **changes)
+        gains.Validate()
+        context.get_mutable_numeric_parameter(self._gains_index).SetFromVector(gains.ToVector())
+
+    def SetInitialPose(self, context, x, y, yaw=0.0, z=None) -> None:
+        """The pose used at initialization, and the state reset to await it (call before
+        the simulation starts, or to re-initialize with the robot at rest)."""
+        z = (float(self.core.terrain.height(x, y)) if self.core.terrain is not None else 0.0) \
+            if z is None else float(z)
+        pose = np.array([x, y, z, yaw], float)
+        context.get_mutable_numeric_parameter(self._pose_index).SetFromVector(pose)
+        context.get_mutable_discrete_state(self._state).SetFromVector(
+            self.core.DefaultState(pose))
+        context.get_mutable_abstract_state(self._status).set_value(
+            EstimatorStatus())
+
+    def GetInitialPose(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._pose_index).get_value().copy()
+
+    # ---- the tick ------------------------------------------------------------------
+    def _Update(self, context, state):
+        s = context.get_discrete_state(self._state).value()
+        status = context.get_abstract_state(self._status).get_value()
+        gains = EstimatorGains.FromVector(
+            context.get_numeric_parameter(self._gains_index).get_value())
+        pose = context.get_numeric_parameter(self._pose_index).get_value()
+        s_new, status_new = self.core.Step(s, self._bundle_in.Eval(context), gains, pose,
+                                           status, context.get_time())
+        state.get_mutable_discrete_state(self._state).SetFromVector(s_new)
+        state.get_mutable_abstract_state(self._status).set_value(status_new)
