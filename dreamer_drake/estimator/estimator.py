@@ -19,22 +19,34 @@ Per tick (EstimatorCore.Step):
    qd_max * dt * (1 + ticks since q_good) + floor, where q_good is the joint's last
    accepted sample and qd_max its velocity limit from the model. (A persistent offset
    is therefore accepted once it is within what the joint could have travelled since.)
-2. Initialization (the robot must be at rest for init_samples good IMU samples, 0.1 s
-   by default): the mean specific force gives roll and pitch (init_from_accelerometer),
-   the mean gyro reading gives the gyro bias (calibrate_gyro_bias); yaw is the given
-   initial heading, the base position the given initial position. Before that the
-   state is the initial guess (level) and the status is not valid.
-3. Orientation: a Mahony complementary filter on SO(3) in the IMU (= base_link) frame:
-       w = gyro - b,   vhat = R^T (g e_z + c a_lp) / |.|,   e = (f / |f|) x vhat,
+2. Initialization (the robot must be at rest for init_samples good IMU samples, 0.2 s
+   by default): roll and pitch from the running mean of the specific force
+   (init_from_accelerometer; else the level guess), yaw the given initial heading,
+   the base position the given initial position, the base twist zero; at the end of
+   the window the gyro bias about gravity is the window's mean gyro reading along
+   gravity (calibrate_gyro_bias; the accelerometer-observable part is left to the
+   filter's integral term, because a robot settling on its rollers rocks during the
+   window). Until then the status is not valid.
+3. Orientation: a Mahony complementary filter on SO(3) in the IMU (= base_link) frame,
+   with the accelerometer low-passed (time constant tau) in a frame that turns with
+   the body (so the low-pass smooths the rollers' vibration without lagging a
+   rotation):
+       w = gyro - b,
+       f <- f - dt w x f,   f <- f + dt / (tau + dt) (accel - f),
+       a_ref = g e_z + c a_lp,   e = f x (R^T a_ref) / |a_ref|^2,
        w_c = w + kp e,   q <- q (x) exp(w_c dt / 2),   b <- b - ki e dt,
-   with f the accelerometer's specific force, a_lp the low-passed linear acceleration
-   of the base from the odometry (c = accel_compensation, 0 or 1, removes the
-   base's own acceleration from the gravity direction while driving), the correction
-   skipped when ||f| - |g e_z + c a_lp|| > accel_gate. The error dynamics of roll and
-   pitch are those of a PI loop, theta'' + kp theta' + ki theta = 0 (kp = 2 rad/s:
-   time constant 0.5 s; ki = 0.02 rad/s^2). Yaw is not observable from gravity: the
-   heading is the integrated gyro (bias calibrated at start), it drifts with the
-   residual bias.
+   with a_lp the base's linear acceleration from the odometry, low-passed with the
+   same tau (c = accel_compensation, 0 or 1: removes the base's own acceleration,
+   centripetal included, from the gravity reference while driving), the correction
+   skipped when ||f| - |a_ref|| > accel_gate. e is linear in f (no f / |f|), so
+   zero-mean vibration averages out instead of biasing the tilt. Defaults: kp = 2
+   rad/s, ki = 0.02 rad/s^2, tau = 0.1 s. At rest f is constant, so the tilt error
+   obeys the PI loop s^2 + kp s + ki = 0 (roots -1.99 and -0.01 rad/s): from a level
+   start on a 16 deg ramp, 16 deg * exp(-4) = 0.3 deg is left after 2 s, plus the slow
+   mode's ~16 deg * ki / kp^2 = 0.08 deg (with init_from_accelerometer, the default,
+   the start is the accelerometer's tilt instead). Yaw is not observable from
+   gravity: the heading is the integrated gyro (bias about gravity calibrated at
+   start) and drifts with the residual bias.
 4. Base twist (odometry) through the constraint model: with the new orientation and
    the encoder joint speeds, J_c v = 0 (MakeDreamerConstraints, 3 rolling + 3 normal
    rows; the wire row is met by q_thorax = q_hip) is solved for the base part:
@@ -66,7 +78,7 @@ estimate recovers by itself when good data returns.
 
 Run-time parameters (Drake numeric parameters of the context, see EstimatorGains and
 Estimator.SetGains / GetGains): the filter gains kp, ki, accel_compensation,
-accel_gate, accel_lowpass_tau; and the initial pose (SetInitialPose), used at
+accel_gate, accel_filter_tau; and the initial pose (SetInitialPose), used at
 initialization.
 """
 

@@ -1,0 +1,263 @@
+"""The estimator (dreamer_drake/estimator) on the simulated robot, fed only the sensor
+bundle (default sensor noise and biases on): at rest on flat ground and on the 16 deg
+ramp, the odometry over a 2 m drive with turns, and its pieces checked exactly.
+
+Tolerances
+  roll/pitch at rest: 0.5 deg after 2 s (the issue's figure), from the default start
+    (tilt from the accelerometer) and from a level start guess (filter convergence).
+    The accelerometer bias of the default SensorConfig alone tilts the estimate by
+    ~0.1 deg, so the test measures a real estimator, not a perfect sensor.
+  terrain normals with all wheels on one plane: 1 deg.
+  odometry: final position error under 2 % of the distance travelled and heading
+    error under 2 deg (the issue's figures); the figures are printed.
+  exact pieces (rows, twist): 1e-9 relative.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.estimator import (
+    Estimator, EstimatorConfig, EstimatorCore, EstimatorGains, EstimatorStatus)
+from dreamer_drake.estimator.harness import (
+    HOLD_POSTURE, SLOPE_POSTURE, HoldAndDrive, run_odometry_drive)
+from dreamer_drake.model import ControlModel
+from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WIRE
+from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
+from dreamer_drake.model.terrain import TerrainConfig
+from dreamer_drake.robot.simulated_robot import SimulatedRobot
+
+TILT_TOL_DEG = 0.5
+NORMAL_TOL_DEG = 1.0
+
+
+@pytest.fixture(scope="module")
+def model():
+    return ControlModel()
+
+
+def rpy(q_wxyz) -> np.ndarray:
+    q = np.asarray(q_wxyz, float)
+    return RollPitchYaw(Quaternion(q / np.linalg.norm(q))).vector()
+
+
+def angle_deg(a, b) -> float:
+    return math.degrees(math.acos(min(1.0, float(a @ b) / np.linalg.norm(a) / np.linalg.norm(b))))
+
+
+def run_at_rest(model, kind, x, y, yaw, posture, duration=2.0, gains_kp=None):
+    """Holds the robot still for `duration` s with three estimators on the same bundle:
+    default, level start (init_from_accelerometer False), and level start with kp set
+    at run time to `gains_kp` (if given). Returns a dict of final values."""
+    builder = DiagramBuilder()
+    config = SimulatedPlantConfig(terrain=TerrainConfig(kind=kind, slope_deg=16.0))
+    robot = builder.AddSystem(SimulatedRobot(config))
+    hold = builder.AddSystem(HoldAndDrive(model, posture=posture))
+    builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
+    terrain = robot.sim.terrain
+    pose = (x, y, yaw)
+    estimators = {
+        "default": Estimator(model, initial_pose=pose, terrain=terrain),
+        "level_start": Estimator(model, EstimatorConfig(init_from_accelerometer=False),
+                                 initial_pose=pose, terrain=terrain),
+    }
+    if gains_kp is not None:
+        estimators["level_start_kp"] = Estimator(
+            model, EstimatorConfig(init_from_accelerometer=False), initial_pose=pose,
+            terrain=terrain)
+    for est in estimators.values():
+        builder.AddSystem(est)
+        builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
+    base_plane = builder.AddSystem(Estimator(model, initial_pose=pose, terrain=None))
+    builder.Connect(robot.GetOutputPort("sensor_bundle"), base_plane.get_input_port())
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    robot.SetStanding(robot.GetMyMutableContextFromRoot(ctx), x=x, y=y, yaw=yaw,
+                      joints=posture)
+    if gains_kp is not None:
+        est = estimators["level_start_kp"]
+        est.SetGains(est.GetMyMutableContextFromRoot(ctx), kp=gains_kp)
+    Simulator(diagram, ctx).AdvanceTo(duration)
+    rctx = robot.GetMyContextFromRoot(ctx)
+    out = {"true": robot.GetOutputPort("true_state").Eval(rctx).copy(),
+           "true_normals": robot.GetOutputPort("true_terrain_normals").Eval(rctx).copy()}
+    for name, est in list(estimators.items()) + [("base_plane", base_plane)]:
+        ectx = est.GetMyContextFromRoot(ctx)
+        out[name] = est.GetOutputPort("estimated_state").Eval(ectx).copy()
+        out[name + "_normals"] = est.GetOutputPort("terrain_normals").Eval(ectx).copy()
+        out[name + "_status"] = est.GetOutputPort("estimator_status").Eval(ectx)
+    return out
+
+
+@pytest.fixture(scope="module")
+def rest_flat(model):
+    # Off the origin and turned, so the initial pose is really used.
+    return run_at_rest(model, "flat", 0.3, -0.2, 1.0, HOLD_POSTURE)
+
+
+@pytest.fixture(scope="module")
+def rest_ramp(model):
+    # On the ramp part (wheels between x = 1.16 and 1.64 m; the ramp spans 0.9 ... 2.05).
+    return run_at_rest(model, "slope", 1.4, 0.0, 0.0, SLOPE_POSTURE, gains_kp=0.0)
+
+
+@pytest.mark.parametrize("case", ["rest_flat", "rest_ramp"])
+def test_roll_pitch_at_rest_within_half_a_degree(case, request, model):
+    r = request.getfixturevalue(case)
+    true = np.degrees(rpy(r["true"][:4]))
+    for name in ("default", "level_start"):
+        est = np.degrees(rpy(r[name][:4]))
+        err = est[:2] - true[:2]
+        print(f"{case} {name}: true roll/pitch {true[0]:.3f}/{true[1]:.3f} deg, "
+              f"error {err[0]:+.3f}/{err[1]:+.3f} deg")
+        assert np.all(np.abs(err) < TILT_TOL_DEG), (name, err)
+        assert r[name + "_status"].valid and r[name + "_status"].initialized
+        assert r[name + "_status"].faults == {}
+    if case == "rest_ramp":
+        assert true[1] == pytest.approx(-16.0, abs=1.0)  # it is on the ramp
+
+
+def test_kp_is_a_live_parameter_and_does_the_converging(rest_ramp):
+    """On the ramp, a level-start estimator whose kp was set to 0 in its context (a
+    run-time parameter) keeps the level guess (pitch error ~16 deg after 2 s), while
+    the same estimator with the default kp ended within 0.5 deg (previous test)."""
+    r = rest_ramp
+    true_pitch = np.degrees(rpy(r["true"][:4])[1])
+    stuck = np.degrees(rpy(r["level_start_kp"][:4])[1])
+    assert abs(stuck - true_pitch) > 15.0, (stuck, true_pitch)
+    assert abs(np.degrees(rpy(r["level_start"][:4])[1]) - true_pitch) < TILT_TOL_DEG
+
+
+def test_initial_pose_heading_and_joints(rest_flat, model):
+    r = rest_flat
+    idx = model.indices
+    true, est = r["true"], r["default"]
+    yaw_err = math.degrees(rpy(est[:4])[2] - rpy(true[:4])[2])
+    assert abs(yaw_err) < 0.2, yaw_err
+    pos = idx.base_q[4:7]
+    assert np.allclose(est[pos], true[pos], atol=0.005), (est[pos], true[pos])
+    # Joints from the encoders (quantization 1e-4 rad), thorax from the wire.
+    qj = idx.q_indices(ENCODER_JOINTS)
+    assert np.allclose(est[qj], true[qj], atol=2e-4)
+    hip, thorax = (idx.joints[n].q for n in WIRE)
+    assert est[thorax] == est[hip]
+    # At rest: base twist near zero (gyro noise 3e-3 rad/s, wheel-speed noise).
+    bv = model.nq + idx.base_v
+    assert np.abs(est[bv]).max() < 0.02
+
+
+@pytest.mark.parametrize("case", ["rest_flat", "rest_ramp"])
+def test_terrain_normals_on_one_plane(case, request):
+    r = request.getfixturevalue(case)
+    for name in ("default", "base_plane"):
+        n, nt = r[name + "_normals"], r["true_normals"]
+        errs = [angle_deg(n[3 * i:3 * i + 3], nt[3 * i:3 * i + 3]) for i in range(3)]
+        print(f"{case} {name}: normal errors {np.round(errs, 3)} deg")
+        assert max(errs) < NORMAL_TOL_DEG, (name, errs)
+        assert np.allclose([np.linalg.norm(n[3 * i:3 * i + 3]) for i in range(3)], 1.0)
+
+
+@pytest.mark.slow
+def test_odometry_2m_drive_with_turns():
+    r = run_odometry_drive()
+    print(f"odometry: distance {r['distance_m']:.3f} m, turned {r['heading_turned_deg']:.1f} "
+          f"deg net, final position error {r['position_error_m'] * 1000:.1f} mm = "
+          f"{r['odometry_position_error_pct']:.2f} % of the distance, heading error "
+          f"{r['odometry_heading_error_deg']:.3f} deg; status {r['status']}")
+    assert r["distance_m"] > 2.0
+    assert r["odometry_position_error_pct"] < 2.0
+    assert r["odometry_heading_error_deg"] < 2.0
+    # The path does turn: the heading went through > 90 deg (not a straight line).
+    yaw = np.unwrap([rpy(q)[2] for q in r["true_log"][:4].T])
+    assert np.degrees(yaw.max() - yaw.min()) > 80.0
+    assert r["status"].valid
+
+
+def random_state(model, rng):
+    q = model.DefaultPositions(
+        RigidTransform(RollPitchYaw(rng.uniform(-0.3, 0.3, 3)), rng.uniform(-1, 1, 3)),
+        joints={n: rng.uniform(-0.3, 0.3) for n in ENCODER_JOINTS if n != "thorax_pitch"})
+    v = rng.uniform(-1.0, 1.0, model.nv)
+    return q, v
+
+
+def tilted_normals(rng):
+    out = []
+    for _ in range(3):
+        a, t = rng.uniform(0, 2 * math.pi), rng.uniform(0.0, 0.3)
+        out.append([math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), math.cos(t)])
+    return np.concatenate(out)
+
+
+def test_wheel_rows_are_the_constraint_models(model):
+    """EstimatorCore.WheelRows (the rows without the J̇v terms) equals the 6 wheel rows
+    of MakeDreamerConstraints at random states and per-wheel normals."""
+    core = EstimatorCore(model)
+    cs = MakeDreamerConstraints(model)
+    ctx = model.plant.CreateDefaultContext()
+    rng = np.random.default_rng(4)
+    order = [f"{w}_rolling" for w in ("wheel_0", "wheel_1", "wheel_2")] + \
+        [f"{w}_normal" for w in ("wheel_0", "wheel_1", "wheel_2")]
+    for _ in range(5):
+        q, v = random_state(model, rng)
+        n = tilted_normals(rng)
+        model.SetState(q, v, ctx)
+        stacked = cs.Calc(ctx, n)
+        J = stacked.J[[stacked.names.index(o) for o in order]]
+        assert np.allclose(core.WheelRows(q, n), J, rtol=0, atol=1e-12 * np.abs(J).max())
+
+
+@pytest.mark.parametrize("source", ["gyro", "constraints"])
+def test_odometry_twist_solves_the_constraints(model, source):
+    """Given the joint speeds (and for "gyro" the true angular velocity), the base
+    twist is the one with J_c v = 0."""
+    core = EstimatorCore(model, EstimatorConfig(angular_velocity_source=source))
+    cs = MakeDreamerConstraints(model)
+    ctx = model.plant.CreateDefaultContext()
+    bv = model.indices.base_v
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, v = random_state(model, rng)
+        n = tilted_normals(rng)
+        hip, thorax = (model.indices.joints[j].v for j in WIRE)
+        v[thorax] = v[hip]
+        model.SetState(q, v, ctx)
+        J = cs.Calc(ctx, n).J
+        joints = np.setdiff1d(np.arange(model.nv), bv)
+        v[bv] = np.linalg.lstsq(J[:, bv], -J[:, joints] @ v[joints], rcond=None)[0]
+        assert np.abs(J @ v).max() < 1e-9
+        v_lin, omega = core._Odometry(q, v, n, v[bv[:3]])
+        assert np.allclose(v_lin, v[bv[3:]], atol=1e-9)
+        assert np.allclose(omega, v[bv[:3]], atol=1e-9)
+
+
+def test_ports_and_parameters(model):
+    est = Estimator(model, initial_pose=(0.5, -0.1, 0.3))
+    assert est.GetInputPort("sensor_bundle").size() == 46
+    assert est.GetOutputPort("estimated_state").size() == model.nq + model.nv == 39
+    assert est.GetOutputPort("terrain_normals").size() == 9
+    ctx = est.CreateDefaultContext()
+    status = est.GetOutputPort("estimator_status").Eval(ctx)
+    assert isinstance(status, EstimatorStatus) and not status.valid
+    assert np.allclose(est.GetInitialPose(ctx), [0.5, -0.1, 0.0, 0.3])
+    x = est.GetOutputPort("estimated_state").Eval(ctx)
+    assert np.allclose(x[model.indices.base_q[4:7]], [0.5, -0.1, 0.0])
+    assert est.GetGains(ctx) == EstimatorGains()
+    est.SetGains(ctx, kp=1.5, ki=0.0)
+    assert est.GetGains(ctx).kp == 1.5 and est.GetGains(ctx).ki == 0.0
+    with pytest.raises(ValueError, match="kp"):
+        est.SetGains(ctx, kp=-1.0)
+    est.SetInitialPose(ctx, 1.0, 2.0, yaw=-0.5)
+    assert np.allclose(est.GetInitialPose(ctx), [1.0, 2.0, 0.0, -0.5])
+    with pytest.raises(ValueError, match="angular_velocity_source"):
+        Estimator(model, EstimatorConfig(angular_velocity_source="wheels"))
+    with pytest.raises(ValueError, match="initial_pose"):
+        Estimator(model, initial_pose=(1.0, 2.0))
