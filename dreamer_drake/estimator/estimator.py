@@ -17,8 +17,9 @@ Per tick (EstimatorCore.Step):
    sample for more than imu_frozen_ticks consecutive ticks). Encoders, per joint:
    finite, |qd| <= margin * qd_max + floor / dt, and no jump: |q - q_good| <= margin *
    qd_max * dt * (1 + ticks since q_good) + floor, where q_good is the joint's last
-   accepted sample and qd_max its velocity limit from the model. (A persistent offset
-   is therefore accepted once it is within what the joint could have travelled since.)
+   accepted sample and qd_max its velocity limit from the model (jumps are checked
+   once initialized). A persistent offset is therefore accepted once it is within
+   what the joint could have travelled since; a glitch shorter than that is rejected.
 2. Initialization (the robot must be at rest for init_samples good IMU samples, 0.2 s
    by default): roll and pitch from the running mean of the specific force
    (init_from_accelerometer; else the level guess), yaw the given initial heading,
@@ -67,10 +68,12 @@ Per tick (EstimatorCore.Step):
    map each normal is wrong by up to the ramp angle (the wheel alone on its surface)
    while the transition lasts.
 
-Faults: a bad IMU sample is not used: the orientation is held (the odometry goes on
-with the held orientation); a bad encoder sample of a joint is replaced by that joint's
-last good sample and, if a wheel is bad, the base position is held (no integration)
-and the base twist is the last good one. Any exception inside a tick (e.g. a singular
+Faults: a bad IMU sample is not used: the orientation is propagated with the angular
+velocity of the constraint model (the wheels' yaw rate; roll and pitch rates are zero
+on one plane) instead of the gyro, and the filter state (bias, low-pass) is left as it
+was; if the wheels are bad too, the orientation is held. A bad encoder sample of a
+joint is replaced by that joint's last good sample and, if a wheel is bad, the base
+position is held (no integration) and the base linear velocity is the last good one. Any exception inside a tick (e.g. a singular
 constraint matrix) is caught: the whole estimate is held and the fault counted. The
 status reports valid (initialized and no fault this tick), the faults counted in ticks
 by kind, the faults active this tick and the last fault's message and time. The
@@ -159,9 +162,10 @@ class EstimatorConfig:
     gyro_max: float = 35.0
     accel_min: float = 2.0
     accel_max: float = 160.0
-    # Encoder checks: margin on the model's joint velocity limits and an absolute
-    # floor (rad) for the jump test (quantization, fast passive motion).
-    encoder_margin: float = 5.0
+    # Encoder checks: margin on the model's joint velocity limits (motor limits; a
+    # wheel at its 30 N m limit gains only 7.5 rad/s per ms) and an absolute floor
+    # (rad) for the jump test (quantization, fast passive motion).
+    encoder_margin: float = 3.0
     encoder_floor: float = 2e-3
 
     def Validate(self, where="estimator") -> None:
@@ -359,14 +363,17 @@ class EstimatorCore:
             return False
         return True
 
-    def _CheckEncoders(self, s, q_in, v_in, active, messages):
-        """Accepts each joint's sample or keeps its last good one; returns (q, v, ok)."""
+    def _CheckEncoders(self, s, q_in, v_in, active, messages, check_jumps=True):
+        """Accepts each joint's sample or keeps its last good one; returns (q, v, ok).
+        Jumps are checked once initialized (before, no sample is trusted enough to be
+        the reference: an interface that starts with zeros would lock the estimate)."""
         L, c, dt = self.layout, self.config, self.dt
         q_good, v_good, since = s[L.enc_q], s[L.enc_v], s[L.enc_since]
         finite = np.isfinite(q_in) & np.isfinite(v_in)
         with np.errstate(invalid="ignore"):
             jump_limit = c.encoder_margin * self._vlim * dt * (1.0 + since) + c.encoder_floor
-            jump = finite & ~(np.abs(q_in - q_good) <= jump_limit)
+            jump = finite & ~(np.abs(q_in - q_good) <= jump_limit) if check_jumps \
+                else np.zeros(len(q_in), bool)
             fast = finite & ~jump & ~(np.abs(v_in) <= c.encoder_margin * self._vlim
                                       + c.encoder_floor / dt)
         ok = finite & ~jump & ~fast
@@ -391,7 +398,8 @@ class EstimatorCore:
         gyro, acc = bundle[B.gyro], bundle[B.accelerometer]
         imu_ok = self._CheckImu(s, gyro, acc, active, messages)
         enc_q, enc_v, enc_ok = self._CheckEncoders(
-            s, bundle[B.encoder_positions], bundle[B.encoder_velocities], active, messages)
+            s, bundle[B.encoder_positions], bundle[B.encoder_velocities], active, messages,
+            check_jumps=s[L.initialized][0] > 0.5)
         wheels_ok = bool(np.all(enc_ok[self._wheels]))
         q = s[L.q].copy()
         v = s[L.v].copy()
@@ -455,11 +463,17 @@ class EstimatorCore:
             R = quat_to_matrix(quat)
             omega_world = R @ w
         else:
-            omega_world = v[self._J_ang].copy()  # the last good one
+            omega_world = None
         # Base twist from the constraint model, position by integration.
         if wheels_ok:
-            v_lin, omega = self._Odometry(q, v, s[L.normals], omega_world)
-            if c.angular_velocity_source == "constraints":
+            source = c.angular_velocity_source if imu_ok else "constraints"
+            v_lin, omega = self._Odometry(q, v, s[L.normals], omega_world, source)
+            if not imu_ok:
+                # No usable IMU sample: dead-reckon the orientation with the wheels'
+                # angular velocity (the yaw rate on a plane) rather than hold it.
+                quat = quat_multiply(q[self._quat], quat_exp(R.T @ omega, dt))
+                q[self._quat] = quat / np.linalg.norm(quat)
+            if source == "constraints":
                 omega_world = omega
             v[self._J_ang] = omega_world
             v[self._J_lin] = v_lin
@@ -468,8 +482,9 @@ class EstimatorCore:
             alpha = dt / (gains.accel_filter_tau + dt)
             s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
             s[L.v_lin_prev] = v_lin
-        else:
+        elif omega_world is not None:
             v[self._J_ang] = omega_world  # linear part: the last good one, p held
+        # (neither: orientation, position and twist all held)
         s[L.q], s[L.v] = q, v
         s[L.normals] = self._Normals(q)
         return s
@@ -499,12 +514,14 @@ class EstimatorCore:
             rows[3 + i] = n @ J[0:3]
         return rows
 
-    def _Odometry(self, q, v, normals, omega_world):
-        """Base (linear velocity, angular velocity) in world from J_c v = 0."""
+    def _Odometry(self, q, v, normals, omega_world, source=None):
+        """Base (linear velocity, angular velocity) in world from J_c v = 0; source
+        "gyro": the angular velocity is omega_world, "constraints": solved for too."""
+        source = source or self.config.angular_velocity_source
         J = self.WheelRows(q, normals)
         rhs = -J[:, self._joint_cols] @ v[self._joint_cols]
         J_b = J[:, self._base_v]
-        if self.config.angular_velocity_source == "gyro":
+        if source == "gyro":
             v_lin = np.linalg.lstsq(J_b[:, 3:6], rhs - J_b[:, 0:3] @ omega_world,
                                     rcond=None)[0]
             return v_lin, omega_world
