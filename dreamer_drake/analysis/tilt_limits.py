@@ -1,0 +1,177 @@
+"""Static tipping limits of the control model on a tilted support plane (issue 7).
+
+The robot stands on a plane tilted by alpha; d (unit, in the base's xy plane) is the
+downhill direction seen from the base. The CoM's projection along gravity onto the
+plane lies at p = c_xy - c_z tan(alpha) d (base frame, c the CoM relative to the
+base origin on the plane). The robot can hold its CoM over the support triangle as long
+as p is inside the triangle of the wheel contacts. For a posture q the largest such
+tilt is
+    alpha*(q, d) = atan( (r(q, d)) / c_z(q) ),   r = distance from c_xy to the triangle's
+                                                  boundary along d,
+and the model's limit for direction d is the maximum of alpha* over the upper-body
+joints within their limits (a bounded nonlinear program, multi-start L-BFGS-B). The
+worst direction points at the middle of a triangle edge (r smallest), the best at a
+wheel (vertex).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+import scipy.optimize
+
+from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
+
+
+@dataclass
+class TiltLimit:
+    direction_deg: float  # downhill direction in the base frame, from base x
+    alpha_max_deg: float  # the largest tilt the posture can balance
+    alpha_nominal_deg: float  # the same for the nominal posture (no leaning)
+    posture: np.ndarray
+
+
+def _triangle(model, context):
+    pts = []
+    for body, R in zip(model.wheel_bodies, model.wheel_radius):
+        X = model.plant.EvalBodyPoseInWorld(context, body)
+        pts.append(X.translation()[:2])  # level base at the origin: contact under centre
+    return np.array(pts)
+
+
+def _ray_to_boundary(p, d, tri) -> float:
+    """Distance from p along d to the triangle's boundary (negative if p is outside)."""
+    best = math.inf
+    inside = True
+    for i in range(3):
+        a, b = tri[i], tri[(i + 1) % 3]
+        e = b - a
+        n = np.array([e[1], -e[0]])
+        c = tri[(i + 2) % 3]
+        if n @ (c - a) > 0:
+            n = -n  # outward normal
+        n /= np.linalg.norm(n)
+        dist = n @ (a - p)  # > 0 when p is inside this edge
+        inside &= dist > 0
+        nd = n @ d
+        if nd > 1e-12:
+            best = min(best, dist / nd)
+    return best if inside else -abs(best)
+
+
+def tilt_limit(model, direction_deg: float, nominal: np.ndarray, restarts=8, seed=0) -> TiltLimit:
+    idx = model.indices
+    qi = idx.q_indices(UPPER_BODY_JOINTS)
+    hip, thorax = idx.joints["hip_pitch"].q, idx.joints["thorax_pitch"].q
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    ctx = model.plant.CreateDefaultContext()
+    q0 = model.DefaultPositions()
+    model.plant.SetPositions(ctx, q0)
+    tri = _triangle(model, ctx)
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
+
+    def alpha(x):
+        q = q0.copy()
+        q[qi] = x
+        q[thorax] = q[hip]
+        model.plant.SetPositions(ctx, q)
+        c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+        r = _ray_to_boundary(c[:2], d, tri)
+        return math.atan2(r, c[2])
+
+    rng = np.random.default_rng(seed)
+    best_x, best = nominal.copy(), alpha(nominal)
+    for x0 in [nominal] + [rng.uniform(lo, hi) for _ in range(restarts)]:
+        res = scipy.optimize.minimize(lambda x: -alpha(x), x0, method="L-BFGS-B",
+                                      bounds=list(zip(lo, hi)))
+        if -res.fun > best:
+            best, best_x = -res.fun, res.x
+    return TiltLimit(direction_deg, math.degrees(best), math.degrees(alpha(nominal)), best_x)
+
+
+def friction_limit(model, direction_deg: float, posture: np.ndarray, mu: float) -> float:
+    """Largest plane tilt (deg) at which the three omni wheels can hold the robot still
+    with Coulomb friction mu, for downhill direction d in the base frame and a posture.
+    Each wheel's tangential force acts only along its rolling direction u_i (its
+    rollers are free along the axle), so the three forces F_i u_i must balance the
+    in-plane gravity m g sin(alpha) d and its yaw moment: 3 equations, 3 unknowns.
+    The normal forces N_i follow from the balance of the normal force and the two
+    tipping moments about the CoM's projection. The limit is the largest alpha with
+    |F_i| <= mu N_i for every wheel (bisection); above the tipping limit N_i < 0."""
+    idx = model.indices
+    ctx = model.plant.CreateDefaultContext()
+    q = model.DefaultPositions()
+    qi = idx.q_indices(UPPER_BODY_JOINTS)
+    q[qi] = posture
+    q[idx.joints["thorax_pitch"].q] = q[idx.joints["hip_pitch"].q]
+    model.plant.SetPositions(ctx, q)
+    m = model.plant.CalcTotalMass(ctx, [model.model_instance])
+    g = 9.81
+    c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+    pts, dirs = [], []
+    for body in model.wheel_bodies:
+        X = model.plant.EvalBodyPoseInWorld(ctx, body)
+        pts.append(X.translation()[:2])
+        a = X.rotation().matrix()[:, 2]
+        u = np.array([a[1], -a[0]])  # a x z, in the plane
+        dirs.append(u / np.linalg.norm(u))
+    pts, dirs = np.array(pts), np.array(dirs)
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
+
+    def ok(alpha):
+        W_n, W_t = m * g * math.cos(alpha), m * g * math.sin(alpha)
+        # Where gravity's line meets the plane: the CoM shifted downhill by c_z tan(alpha).
+        p = c[:2] + c[2] * math.tan(alpha) * d
+        A = np.vstack([np.ones(3), pts[:, 0], pts[:, 1]])
+        N = np.linalg.solve(A, W_n * np.array([1.0, p[0], p[1]]))
+        if np.any(N < 0):
+            return False
+        # Forces: sum F_i u_i = -W_t d (hold against gravity); yaw moment about p.
+        B = np.vstack([dirs[:, 0], dirs[:, 1],
+                       [(pts[i, 0] - p[0]) * dirs[i, 1] - (pts[i, 1] - p[1]) * dirs[i, 0]
+                        for i in range(3)]])
+        F = np.linalg.solve(B, np.array([-W_t * d[0], -W_t * d[1], 0.0]))
+        return bool(np.all(np.abs(F) <= mu * N))
+
+    lo, hi = 0.0, math.radians(60.0)
+    if not ok(lo):
+        return 0.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return math.degrees(lo)
+
+
+def best_friction_limit(model, direction_deg, nominal, mu, restarts=4, seed=0):
+    """(alpha_max_deg, posture): friction_limit maximized over the upper-body posture
+    within the joint limits (Powell's method from the nominal and random starts)."""
+    idx = model.indices
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    rng = np.random.default_rng(seed)
+    best_x, best = nominal.copy(), friction_limit(model, direction_deg, nominal, mu)
+    for x0 in [nominal] + [rng.uniform(lo, hi) for _ in range(restarts)]:
+        res = scipy.optimize.minimize(
+            lambda x: -friction_limit(model, direction_deg, np.clip(x, lo, hi), mu), x0,
+            method="Powell", bounds=list(zip(lo, hi)), options={"maxfev": 1500, "xtol": 1e-3})
+        if -res.fun > best:
+            best, best_x = -res.fun, np.clip(res.x, lo, hi)
+    return best, best_x
+
+
+def tilt_limits(model, nominal, directions_deg=range(0, 360, 15), **kw) -> list:
+    return [tilt_limit(model, float(a), nominal, **kw) for a in directions_deg]
+
+
+if __name__ == "__main__":
+    from dreamer_drake.controller.paper_skills import nominal_posture
+    from dreamer_drake.model import ControlModel
+    m = ControlModel()
+    for lim in tilt_limits(m, nominal_posture(), directions_deg=range(0, 360, 30)):
+        fr = friction_limit(m, lim.direction_deg, nominal_posture(), 0.8)
+        fr_best, _ = best_friction_limit(m, lim.direction_deg, nominal_posture(), 0.8)
+        print(f"downhill {lim.direction_deg:5.0f} deg: tipping: nominal posture "
+              f"{lim.alpha_nominal_deg:5.1f} deg, best posture {lim.alpha_max_deg:5.1f} deg; "
+              f"holding with friction 0.8 (and tipping): nominal {fr:5.1f} deg, "
+              f"best posture {fr_best:5.1f} deg")
