@@ -65,6 +65,8 @@ ENERGY_RTOL = 0.01
 SETTLED_VELOCITY = 1e-4  # rad/s
 STALL_MARGIN = 0.01  # "measurably higher": more than 1% above E*
 
+pytestmark = pytest.mark.slow  # 14 s of closed loop at 1 ms (~20 s wall unloaded)
+
 
 @pytest.fixture(scope="module")
 def model():
