@@ -20,8 +20,8 @@ Per tick (EstimatorCore.Step):
    accepted sample and qd_max its velocity limit from the model (jumps are checked
    once initialized). A persistent offset is therefore accepted once it is within
    what the joint could have travelled since; a glitch shorter than that is rejected.
-2. Initialization (the robot must be at rest for init_samples good IMU samples, 0.2 s
-   by default): roll and pitch from the running mean of the specific force
+2. Initialization (the robot must be at rest for init_samples good IMU samples with
+   ||accel| - g| <= accel_gate, 0.2 s by default): roll and pitch from the running mean of the specific force
    (init_from_accelerometer; else the level guess), yaw the given initial heading,
    the base position the given initial position, the base twist zero; at the end of
    the window the gyro bias about gravity is the window's mean gyro reading along
@@ -408,7 +408,8 @@ class EstimatorCore:
         q[self._q_thorax] = q[self._q_hip]  # the wire
         v[self._v_thorax] = v[self._v_hip]
         if s[L.initialized][0] < 0.5:
-            if imu_ok:
+            # Samples far from |g| (the bounce of a robot just set down) are skipped.
+            if imu_ok and abs(float(np.linalg.norm(acc)) - GRAVITY) <= gains.accel_gate:
                 s[L.init_count] += 1
                 s[L.init_acc] += acc
                 s[L.init_gyro] += gyro

@@ -1,0 +1,146 @@
+"""Terrain normals while the wheels straddle the edge between the flat board and the
+16 deg ramp: the robot drives open loop from the flat board up onto the ramp, with two
+estimators on the same sensor bundle, one with the terrain map (the simulated robot's
+Terrain) and one without (base plane). The truth is SimulatedRobot's
+true_terrain_normals (the terrain's normal under each true wheel centre).
+
+Stated behaviour, checked here (logged every 10 ms):
+  * base plane, all wheels on one plane (flat board or ramp; after initialization and
+    0.5 s away from straddling, once the base has stopped rocking): within 1 deg;
+  * base plane while straddling: each normal is the base's z axis, an average of the
+    two surfaces: wrong by up to the ramp angle (+1.5 deg of estimate error) for the
+    wheel alone on its surface; the test also checks the error does reach 8 deg (the
+    transition really was straddled);
+  * map: exact (1e-9) wherever the estimated wheel centre is on the same side of the
+    edge as the true one; wrong (by the full 16 deg) only while the wheel centre is
+    within the odometry's position error (+1 cm) of the edge.
+The figures (max and mean errors, time spent wrong) are printed.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from dreamer_drake.estimator import Estimator
+from dreamer_drake.estimator.harness import (
+    SLOPE_POSTURE, DrivePath, HoldAndDrive, base_twist_to_wheel_speeds)
+from dreamer_drake.model import ControlModel
+from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
+from dreamer_drake.model.terrain import TerrainConfig
+from dreamer_drake.robot.simulated_robot import SimulatedRobot
+
+pytestmark = pytest.mark.slow
+
+SLOPE_DEG = 16.0
+X0 = 0.45  # start on the flat board; the ramp's foot is at x = 0.9
+LOG = 0.01
+
+
+def angles_deg(a, b):
+    """Per-wheel angle between normals (9, n) arrays -> (3, n)."""
+    out = []
+    for i in range(3):
+        c = np.einsum("ij,ij->j", a[3 * i:3 * i + 3], b[3 * i:3 * i + 3])
+        out.append(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def straddle_run():
+    model = ControlModel()
+    W = base_twist_to_wheel_speeds(model)
+    path = DrivePath(segments=[(4.0, 0.0, 0.2, 0.0), (1.0, 0.0, 0.0, 0.0)], rest=0.5)
+    builder = DiagramBuilder()
+    robot = builder.AddSystem(SimulatedRobot(SimulatedPlantConfig(
+        terrain=TerrainConfig(kind="slope", slope_deg=SLOPE_DEG))))
+    hold = builder.AddSystem(HoldAndDrive(model, wheel_speeds=lambda t: W @ path.twist(t),
+                                          posture=SLOPE_POSTURE))
+    builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
+    with_map = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0),
+                                           terrain=robot.sim.terrain))
+    base_plane = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0)))
+    logs = {}
+    for name, port, n in (("true_normals", robot.GetOutputPort("true_terrain_normals"), 9),
+                          ("true", robot.GetOutputPort("true_state"), model.nq + model.nv),
+                          ("plant", robot.GetOutputPort("plant_state"),
+                           robot.plant.num_multibody_states()),
+                          ("map", with_map.GetOutputPort("terrain_normals"), 9),
+                          ("map_state", with_map.GetOutputPort("estimated_state"),
+                           model.nq + model.nv),
+                          ("plane", base_plane.GetOutputPort("terrain_normals"), 9)):
+        logs[name] = builder.AddSystem(VectorLogSink(n, LOG))
+        builder.Connect(port, logs[name].get_input_port())
+    for est in (with_map, base_plane):
+        builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    robot.SetStanding(robot.GetMyMutableContextFromRoot(ctx), x=X0, joints=SLOPE_POSTURE)
+    Simulator(diagram, ctx).AdvanceTo(path.duration)
+    out = {k: v.FindLog(ctx).data() for k, v in logs.items()}
+    out["t"] = logs["true"].FindLog(ctx).sample_times()
+    # True wheel-centre x from the simulated plant.
+    plant, inst = robot.plant, robot.sim.model_instance
+    pctx = plant.CreateDefaultContext()
+    wheels = [plant.GetJointByName(n, inst).child_body() for n in WHEEL_JOINTS]
+    xs = []
+    for k in range(out["plant"].shape[1]):
+        plant.SetPositionsAndVelocities(pctx, out["plant"][:, k])
+        xs.append([plant.EvalBodyPoseInWorld(pctx, w).translation()[0] for w in wheels])
+    out["wheel_x"] = np.array(xs).T
+    out["ramp_foot"] = robot.sim.terrain.ramp_foot_x
+    out["model"] = model
+    return out
+
+
+def test_the_drive_reached_the_ramp(straddle_run):
+    r = straddle_run
+    ramp = abs(r["true_normals"][0::3]) > 0.1  # x component of each wheel's normal
+    assert ramp[:, -1].all(), "all wheels end on the ramp"
+    assert not ramp[:, 0].any(), "all wheels start on the flat board"
+
+
+def straddling(r):
+    on_ramp = np.abs(r["true_normals"][0::3]) > 0.1
+    return on_ramp.any(axis=0) & ~on_ramp.all(axis=0)
+
+
+def test_base_plane_normals(straddle_run):
+    r = straddle_run
+    err = angles_deg(r["plane"], r["true_normals"])
+    strad = straddling(r)
+    t = r["t"]
+    t_strad = t[strad]
+    # Initialized (0.2 s) and set down; 0.5 s away from straddling (the base rocks
+    # after the rear wheels climb onto the ramp).
+    settled = ~strad & (t > 0.3) & (np.min(np.abs(t[:, None] - t_strad[None, :]), axis=1) > 0.5)
+    print(f"base plane: straddling for {strad.sum() * LOG:.2f} s, max error then "
+          f"{err[:, strad].max():.2f} deg; on one plane (settled) max "
+          f"{err[:, settled].max():.3f} deg, mean {err[:, settled].mean():.3f} deg")
+    assert err[:, settled].max() < 1.0
+    assert err[:, strad].max() < SLOPE_DEG + 1.5
+    assert err[:, strad].max() > 8.0
+
+
+def test_map_normals_are_exact_except_at_the_edge(straddle_run):
+    r = straddle_run
+    err = angles_deg(r["map"], r["true_normals"])
+    idx = r["model"].indices
+    p_err = np.abs(r["map_state"][idx.base_q[4]] - r["true"][idx.base_q[4]])
+    wrong = err > 1e-6
+    dist_to_edge = np.abs(r["wheel_x"] - r["ramp_foot"])
+    print(f"map: wrong for {wrong.any(axis=0).sum() * LOG:.2f} s in all (a wheel on the "
+          f"other side of the edge; max base x error {p_err.max() * 1000:.1f} mm); where "
+          f"right, max error {err[~wrong].max() if (~wrong).any() else 0.0:.2e} deg")
+    assert np.all(err[~wrong] < 1e-6)
+    # Wrong only near the edge, by less than the odometry's error there + 1 cm.
+    for i, k in zip(*np.nonzero(wrong)):
+        assert dist_to_edge[i, k] < p_err[k] + 0.01, (i, r["t"][k], dist_to_edge[i, k], p_err[k])
+    # ... and better than the base plane overall.
+    plane = angles_deg(r["plane"], r["true_normals"])
+    assert err.mean() < 0.5 * plane.mean()
