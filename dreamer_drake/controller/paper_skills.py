@@ -35,7 +35,9 @@ def posture_task(goal=None, **kw) -> PostureTask:
 
 
 def base_damping_task(**kw) -> BaseTask:
-    args = dict(kp=0.0, kd=4.0)
+    # A light, compliant damping (~70 N per m/s on the 70 kg robot): a person pulling
+    # the hand at the paper's 0.35 m/s feels ~25 N of it.
+    args = dict(kp=0.0, kd=1.0)
     args.update(kw)
     return BaseTask(**args)
 

@@ -191,7 +191,12 @@ class WholeBodyControl:
             Uk = Uw[:, keep]
             Lambda = (Uk / s[keep]) @ Uk.T
             posture = (len(level.tasks) == 1 and isinstance(level.tasks[0], PostureTask))
-            correction = a + G @ (phi @ tau)  # what the task gets at zero level torque
+            # What the task gets at zero level torque (drift + the levels above); a
+            # compliant level compensates the drift only.
+            if all(t.compensates_higher_levels for t in level.tasks):
+                correction = a + G @ (phi @ tau)
+            else:
+                correction = a
             if posture:
                 u, e, tau_k = self._PostureTorque(level.tasks[0], kins[0], tick, skill,
                                                   memory, Uw[:, s > level.tasks[0].svd_threshold],

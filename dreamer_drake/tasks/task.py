@@ -43,6 +43,10 @@ class Task(abc.ABC):
     dim: int = 0
     # Defaults of the run-time parameters, per concrete task.
     default_svd_threshold: float = 1e-4
+    # Whether the level cancels the effect of the higher levels' torques on this task
+    # (Algorithm 1's "- J_k UNbar phi* tau_prev"); False makes the level compliant to
+    # them (see BaseTask).
+    compensates_higher_levels: bool = True
 
     def __init__(self, name: str, *, kp: float, kd: float, goal=None,
                  max_velocity: float = math.inf, max_acceleration: float = math.inf,
