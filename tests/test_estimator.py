@@ -261,3 +261,10 @@ def test_ports_and_parameters(model):
         Estimator(model, EstimatorConfig(angular_velocity_source="wheels"))
     with pytest.raises(ValueError, match="initial_pose"):
         Estimator(model, initial_pose=(1.0, 2.0))
+
+
+def test_benchmark_function_keys():
+    from dreamer_drake.estimator import benchmark_estimator
+    r = benchmark_estimator(300)
+    assert r["estimator_ticks"] == 300
+    assert 0 < r["estimator_tick_median_us"] <= r["estimator_tick_p99_us"]

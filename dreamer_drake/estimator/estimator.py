@@ -523,8 +523,10 @@ class EstimatorCore:
         rhs = -J[:, self._joint_cols] @ v[self._joint_cols]
         J_b = J[:, self._base_v]
         if source == "gyro":
-            v_lin = np.linalg.lstsq(J_b[:, 3:6], rhs - J_b[:, 0:3] @ omega_world,
-                                    rcond=None)[0]
+            # Least squares by the normal equations (A is 6 x 3 and well conditioned:
+            # the wheels' rolling and normal directions span the three axes).
+            A = J_b[:, 3:6]
+            v_lin = np.linalg.solve(A.T @ A, A.T @ (rhs - J_b[:, 0:3] @ omega_world))
             return v_lin, omega_world
         twist = np.linalg.solve(J_b, rhs)
         return twist[3:6], twist[0:3]
