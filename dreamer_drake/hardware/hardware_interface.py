@@ -1,0 +1,331 @@
+"""HardwareInterface: the robot as the controller system sees it over LCM, with the
+same ports as the simulated robot's sensor side (DESIGN.md section 7):
+
+  in   motor_torques   12, ACTUATED_JOINTS order (the controller system's output)
+  out  sensor_bundle   46, robot/sensor_bundle.py layout, decoded from the status
+                       message (the last good one when the newest is rejected)
+  out  link_status     AbstractValue[LinkStatus]: counts, rejections, watchdog
+  out  command         AbstractValue[dreamer_command_t]: the command published
+
+Inside (a Diagram of pydrake.systems.lcm systems and two small LeafSystems):
+
+  LcmInterfaceSystem(lcm)   pumps received messages into the subscribers at every
+                            simulator step (the first subsystem, so that it drains the
+                            LCM queue before any subscriber checks for news)
+  LcmSubscriberSystem       status channel -> the newest dreamer_status_t
+  StatusDecoder             status -> sensor bundle, checks, counters, watchdog
+  CommandEncoder            motor torques + link status -> dreamer_command_t
+  LcmPublisherSystem        -> command channel, every command_period, at offset
+                            publish_offset after the controller's tick (so the
+                            command carries the torques computed at that tick)
+
+Timing. The decoder's sensor_bundle output is computed directly from the newest
+message (direct feedthrough), so a status received before a tick is used at that
+tick, as the simulated robot's sampled bundle is. Its state (last good bundle,
+counters, watchdog) is updated by a periodic unrestricted update every
+status_period (the estimator's tick).
+
+Checks (messages.decode_status): missing, unknown or repeated joint/actuator names,
+inconsistent sizes, non-finite numbers. A rejected message is counted by reason and
+the last good bundle stays on the output. Messages are told apart by their sequence
+number: a gap counts as missed messages (lost on the link, or two arriving between
+two ticks, the older one superseded).
+
+Watchdog: when no valid status has been seen for watchdog_timeout (default 20 ms),
+the link state becomes "stale", the trip is counted and timed, and the encoder
+publishes MODE_DAMP (zero torques) until valid statuses return. Before the first
+valid status the state is "waiting" (MODE_DAMP too, not counted as a trip). Motor
+torques that are not finite are never sent: the command becomes MODE_DAMP and the
+event is counted (nonfinite_torques).
+
+The command's status_sequence is the sequence number of the status the torques were
+computed from. In the ControllerSystem the estimator reads the bundle at tick k and
+the whole-body controller reads the estimate at tick k+1, so with pipeline_ticks = 1
+(default) it is the status the decoder delivered one decoder tick before.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+
+from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t
+from dreamer_drake.hardware.messages import (
+    COMMAND_CHANNEL, REJECT_REASONS, STATUS_CHANNEL, MessageError, command_from_torques,
+    decode_status, status_present, utime_of)
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
+from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
+
+LINK_STATES = ("waiting", "ok", "stale")
+DEFAULT_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
+
+
+@dataclass
+class HardwareInterfaceConfig:
+    # LCM channels.
+    status_channel: str = STATUS_CHANNEL
+    command_channel: str = COMMAND_CHANNEL
+    # Tick of the decoder's bookkeeping (s): the estimator's period.
+    status_period: float = 0.001
+    # Command publish period (s): the controller's period.
+    command_period: float = 0.001
+    # The command is published this long after the controller's tick (s).
+    publish_offset: float = 1e-6
+    # No valid status for this long (s) -> "stale": MODE_DAMP commands.
+    watchdog_timeout: float = 0.020
+    # Decoder ticks between the status the estimator reads and the torques computed
+    # from it (the ControllerSystem's estimator -> controller pipeline).
+    pipeline_ticks: int = 1
+
+    def Validate(self, where="hardware_interface"):
+        for name in ("status_period", "command_period", "watchdog_timeout"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"{where}.{name}: must be > 0 s, got {v}")
+        if not (0 < self.publish_offset < min(self.status_period, self.command_period)):
+            raise ValueError(f"{where}.publish_offset: must be in (0, period), got "
+                             f"{self.publish_offset}")
+        if self.pipeline_ticks not in (0, 1, 2):
+            raise ValueError(f"{where}.pipeline_ticks: 0, 1 or 2, got {self.pipeline_ticks}")
+        if not self.status_channel or not self.command_channel:
+            raise ValueError(f"{where}: channel names must not be empty")
+
+
+@dataclass(frozen=True)
+class LinkStatus:
+    """The controller side's view of the link (never mutated; a new one per tick)."""
+    t: float = 0.0
+    state: str = "waiting"  # one of LINK_STATES
+    received: int = 0  # new status messages seen (valid or not)
+    valid: int = 0
+    rejected: dict = field(default_factory=dict)  # reason -> count
+    missed: int = 0  # sequence numbers never seen
+    last_sequence: int = -1  # of the newest message seen
+    last_valid_sequence: int = -1
+    last_valid_time: float = float("nan")  # time the newest valid status was first seen
+    last_valid_utime: int = -1  # the robot's time stamp of it
+    delivered: tuple = ()  # status sequence delivered at the last ticks (newest last)
+    watchdog_trips: int = 0
+    trip_times: tuple = ()
+    recover_times: tuple = ()
+    last_reject: str = ""
+    last_reject_time: float = float("nan")
+
+    @property
+    def rejected_total(self) -> int:
+        return int(sum(self.rejected.values()))
+
+    def answered_sequence(self, pipeline_ticks: int) -> int:
+        """The status sequence the torques of this tick were computed from (-1: none)."""
+        k = len(self.delivered) - 1 - pipeline_ticks
+        return self.delivered[k] if k >= 0 else -1
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+class _DecodeMemo:
+    """Decode each received message object once (a pure cache)."""
+
+    def __init__(self):
+        self._key = None
+        self._value = None
+
+    def __call__(self, msg):
+        key = (id(msg), msg.sequence, msg.utime)
+        if self._key != key:
+            try:
+                self._value = (decode_status(msg), None)
+            except MessageError as e:
+                self._value = (None, e)
+            self._key = key
+        return self._value
+
+
+class StatusDecoder(LeafSystem):
+    """dreamer_status_t -> sensor bundle, with the checks and the watchdog (see the
+    module docstring).
+
+      in   status          AbstractValue[dreamer_status_t]
+      out  sensor_bundle   46
+      out  link_status     AbstractValue[LinkStatus]
+    """
+
+    def __init__(self, config: HardwareInterfaceConfig | None = None):
+        super().__init__()
+        self.config = config or HardwareInterfaceConfig()
+        self.config.Validate()
+        self._memo = _DecodeMemo()
+        self._status_in = self.DeclareAbstractInputPort(
+            "status", AbstractValue.Make(dreamer_status_t()))
+        self._good = self.DeclareDiscreteState(SENSOR_BUNDLE_SIZE)
+        self._link = self.DeclareAbstractState(AbstractValue.Make(LinkStatus()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.config.status_period, 0.0,
+                                                    self._Update)
+        self.DeclareVectorOutputPort(
+            "sensor_bundle", SENSOR_BUNDLE_SIZE, self._CalcBundle,
+            prerequisites_of_calc={self.all_state_ticket(),
+                                   self.input_port_ticket(self._status_in.get_index())})
+        self.DeclareStateOutputPort("link_status", self._link)
+
+    def _New(self, context, link: LinkStatus):
+        msg = self._status_in.Eval(context)
+        if status_present(msg) and msg.sequence != link.last_sequence:
+            return msg
+        return None
+
+    def _CalcBundle(self, context, output):
+        link = context.get_abstract_state(self._link).get_value()
+        msg = self._New(context, link)
+        if msg is not None:
+            x, err = self._memo(msg)
+            if err is None:
+                output.SetFromVector(x)
+                return
+        output.SetFromVector(context.get_discrete_state(self._good).value())
+
+    def _Update(self, context, state):
+        t = context.get_time()
+        link = context.get_abstract_state(self._link).get_value()
+        msg = self._New(context, link)
+        changes = {"t": t}
+        if msg is not None:
+            changes["received"] = link.received + 1
+            changes["last_sequence"] = int(msg.sequence)
+            if link.last_sequence >= 0 and msg.sequence > link.last_sequence + 1:
+                changes["missed"] = link.missed + int(msg.sequence - link.last_sequence - 1)
+            x, err = self._memo(msg)
+            if err is None:
+                state.get_mutable_discrete_state(self._good).SetFromVector(x)
+                changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
+                               last_valid_time=t, last_valid_utime=int(msg.utime))
+            else:
+                rejected = dict(link.rejected)
+                rejected[err.reason] = rejected.get(err.reason, 0) + 1
+                changes.update(rejected=rejected, last_reject=str(err), last_reject_time=t)
+        last_valid_time = changes.get("last_valid_time", link.last_valid_time)
+        if math.isnan(last_valid_time):
+            new_state = "waiting"
+        elif t - last_valid_time > self.config.watchdog_timeout + 1e-9:
+            new_state = "stale"
+        else:
+            new_state = "ok"
+        if new_state != link.state:
+            changes["state"] = new_state
+            if new_state == "stale":
+                changes["watchdog_trips"] = link.watchdog_trips + 1
+                changes["trip_times"] = link.trip_times + (t,)
+            elif link.state == "stale":
+                changes["recover_times"] = link.recover_times + (t,)
+        delivered = changes.get("last_valid_sequence", link.last_valid_sequence)
+        changes["delivered"] = (link.delivered + (delivered,))[-3:]
+        state.get_mutable_abstract_state(self._link).set_value(replace(link, **changes))
+
+
+class CommandEncoder(LeafSystem):
+    """Motor torques + link status -> dreamer_command_t (MODE_RUN, or MODE_DAMP with
+    zero torques when the link is not "ok" or a torque is not finite).
+
+      in   motor_torques   12
+      in   link_status     AbstractValue[LinkStatus]
+      out  command         AbstractValue[dreamer_command_t]
+    """
+
+    def __init__(self, config: HardwareInterfaceConfig | None = None):
+        super().__init__()
+        self.config = config or HardwareInterfaceConfig()
+        self._tau_in = self.DeclareVectorInputPort("motor_torques", len(ACTUATED_JOINTS))
+        self._link_in = self.DeclareAbstractInputPort("link_status",
+                                                      AbstractValue.Make(LinkStatus()))
+        self.DeclareAbstractOutputPort("command", lambda: AbstractValue.Make(dreamer_command_t()),
+                                       self._Calc)
+
+    def Tick(self, t: float) -> int:
+        """Index of the controller tick a publish at time t belongs to."""
+        c = self.config
+        return int(math.floor((t - c.publish_offset) / c.command_period + 0.5))
+
+    def _Calc(self, context, output):
+        c = self.config
+        t = context.get_time()
+        k = self.Tick(t)
+        link = self._link_in.Eval(context)
+        tau = np.asarray(self._tau_in.Eval(context), float)
+        mode = MODE_RUN
+        answered = link.answered_sequence(c.pipeline_ticks)
+        if link.state != "ok" or not np.all(np.isfinite(tau)):
+            mode, tau, answered = MODE_DAMP, np.zeros(len(ACTUATED_JOINTS)), -1
+        output.set_value(command_from_torques(
+            tau, utime=utime_of(k * c.command_period), sequence=k + 1,
+            status_sequence=answered, mode=mode))
+
+
+class HardwareInterface(Diagram):
+    """See the module docstring. lcm: a DrakeLcm (share one between the two ends for
+    memq://) or an LCM URL."""
+
+    def __init__(self, lcm=None, config: HardwareInterfaceConfig | None = None):
+        super().__init__()
+        self.config = config or HardwareInterfaceConfig()
+        self.config.Validate()
+        if lcm is None or isinstance(lcm, str):
+            lcm = DrakeLcm(lcm or DEFAULT_LCM_URL)
+        self.lcm = lcm
+        c = self.config
+        b = DiagramBuilder()
+        self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+        self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(
+            channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
+            use_cpp_serializer=False))
+        self.decoder = b.AddNamedSystem("status_decoder", StatusDecoder(c))
+        self.encoder = b.AddNamedSystem("command_encoder", CommandEncoder(c))
+        self.publisher = b.AddNamedSystem("command_publisher", LcmPublisherSystem.Make(
+            channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
+            publish_period=c.command_period, publish_offset=c.publish_offset,
+            use_cpp_serializer=False))
+        b.Connect(self.subscriber.get_output_port(), self.decoder.GetInputPort("status"))
+        b.Connect(self.decoder.GetOutputPort("link_status"),
+                  self.encoder.GetInputPort("link_status"))
+        b.Connect(self.encoder.get_output_port(), self.publisher.get_input_port())
+        b.ExportInput(self.encoder.GetInputPort("motor_torques"), "motor_torques")
+        b.ExportOutput(self.decoder.GetOutputPort("sensor_bundle"), "sensor_bundle")
+        b.ExportOutput(self.decoder.GetOutputPort("link_status"), "link_status")
+        b.ExportOutput(self.encoder.get_output_port(), "command")
+        b.BuildInto(self)
+        self.set_name("hardware_interface")
+
+    def ReceiveNow(self, root_context, timeout_ms: int = 0) -> int:
+        """Handles the LCM messages waiting (blocking up to timeout_ms for the first)
+        and stores the newest status in the subscriber at once, outside a simulator
+        step (before the first tick: the Simulator only pumps LCM after a step's
+        updates). Returns the number of messages handled."""
+        n = self.lcm.HandleSubscriptions(int(timeout_ms))
+        ctx = self.subscriber.GetMyMutableContextFromRoot(root_context)
+        self.subscriber.ExecuteForcedEvents(ctx, publish=False)
+        return n
+
+    def NewestStatus(self, root_context):
+        return self.subscriber.get_output_port().Eval(
+            self.subscriber.GetMyContextFromRoot(root_context))
+
+    def GetLinkStatus(self, root_context) -> LinkStatus:
+        return self.GetOutputPort("link_status").Eval(self.GetMyContextFromRoot(root_context))
+
+    def DampCommand(self, t: float, sequence: int) -> dreamer_command_t:
+        """A MODE_DAMP command (zero torques), e.g. to publish when stopping."""
+        return command_from_torques(np.zeros(len(ACTUATED_JOINTS)), utime=utime_of(t),
+                                    sequence=sequence, status_sequence=-1, mode=MODE_DAMP)
+
+    def PublishCommand(self, msg: dreamer_command_t) -> None:
+        self.lcm.Publish(self.config.command_channel, msg.encode())
+
+
+__all__ = ["HardwareInterface", "HardwareInterfaceConfig", "LinkStatus", "StatusDecoder",
+           "CommandEncoder", "LINK_STATES", "DEFAULT_LCM_URL", "REJECT_REASONS"]

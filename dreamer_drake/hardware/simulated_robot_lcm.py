@@ -1,0 +1,337 @@
+"""SimulatedRobotLcm: the simulated robot behind the LCM channels, the way the real
+robot's motor server is: it subscribes to the command channel, applies the torques,
+and publishes one status message per sensor sample (the plant rate).
+
+  in   external_forces        as SimulatedRobot (pushes, the simulated person)
+  out  true_state, true_terrain_normals, plant_state, query_object, contact_results,
+       sensor_bundle          as SimulatedRobot
+  out  applied_torques        12, what the motor server sends to the motors
+  out  robot_link_status      AbstractValue[RobotLinkStatus]
+  out  status                 AbstractValue[dreamer_status_t], the message published
+
+Inside: LcmInterfaceSystem(lcm) (first, it pumps the LCM queue at every simulator
+step), LcmSubscriberSystem(command channel), CommandDecoder (checks, modes, the
+watchdog; its torques go to SimulatedRobot's motor_torques input), the SimulatedRobot,
+StatusEncoder (sensor bundle -> dreamer_status_t) and LcmPublisherSystem (status
+channel, every sensor sample period, publish_offset after the sample).
+
+Modes of the motor server (RobotLinkStatus.mode):
+  waiting        no valid command yet: no torque
+  run            applying the newest valid MODE_RUN command's torques (held between
+                 commands)
+  damp, off      commanded by MODE_DAMP / MODE_OFF
+  watchdog_damp  no valid command for watchdog_timeout: joint damping
+                 tau = -damping * qdot on every motor (the drives' own loop: it reads
+                 the joint velocities, no model); back to the commanded mode when valid
+                 commands return (if resume_after_damp)
+  watchdog_off   damping lasted damp_duration: no torque, latched until restart
+The watchdog trips at the first plant tick more than watchdog_timeout after the last
+valid command was received, i.e. within watchdog_timeout + one plant period.
+
+Rejected commands (messages.decode_command: names, sizes, non-finite torques, bad mode)
+are counted by reason and ignored: for the watchdog they never arrived.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+
+from dreamer_drake.hardware.lcmtypes import (
+    MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
+from dreamer_drake.hardware.messages import (
+    COMMAND_CHANNEL, STATUS_CHANNEL, MessageError, command_present, decode_command,
+    status_from_bundle, utime_of)
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
+from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
+
+ROBOT_MODES = ("waiting", "run", "damp", "off", "watchdog_damp", "watchdog_off")
+# What the status message reports for each mode.
+MODE_CODE = {"waiting": MODE_OFF, "run": MODE_RUN, "damp": MODE_DAMP, "off": MODE_OFF,
+             "watchdog_damp": MODE_DAMP, "watchdog_off": MODE_OFF}
+_COMMANDED = {MODE_RUN: "run", MODE_DAMP: "damp", MODE_OFF: "off"}
+
+# Joint damping of the motor drives (N m s/rad, ACTUATED_JOINTS order): explicit, so
+# each gain stays under half of (joint inertia / plant step) for the 1 ms step (the
+# wheels' and wrists' inertias are ~0.002-0.004 kg m^2).
+DEFAULT_DAMPING = [1.5, 1.5, 1.5, 20.0, 80.0, 10.0, 10.0, 5.0, 5.0, 0.5, 0.5, 0.5]
+
+
+@dataclass
+class RobotLinkConfig:
+    status_channel: str = STATUS_CHANNEL
+    command_channel: str = COMMAND_CHANNEL
+    # Status published this long after each sensor sample (s).
+    publish_offset: float = 1e-6
+    # No valid command for this long (s) -> joint damping ...
+    watchdog_timeout: float = 0.050
+    # ... for this long (s), then motors off (latched).
+    damp_duration: float = 2.0
+    # Back to the commanded mode when valid commands return during the damping.
+    resume_after_damp: bool = True
+    # Joint damping (N m s/rad), ACTUATED_JOINTS order.
+    damping: list = field(default_factory=lambda: list(DEFAULT_DAMPING))
+
+    def Validate(self, where="robot_link"):
+        if not (self.watchdog_timeout > 0 and math.isfinite(self.watchdog_timeout)):
+            raise ValueError(f"{where}.watchdog_timeout: must be > 0 s, got {self.watchdog_timeout}")
+        if not (self.damp_duration >= 0 and math.isfinite(self.damp_duration)):
+            raise ValueError(f"{where}.damp_duration: must be >= 0 s, got {self.damp_duration}")
+        d = np.asarray(self.damping, float)
+        if d.shape != (len(ACTUATED_JOINTS),) or not np.all(np.isfinite(d)) or np.any(d < 0):
+            raise ValueError(f"{where}.damping: {len(ACTUATED_JOINTS)} gains >= 0 needed")
+        if not self.status_channel or not self.command_channel:
+            raise ValueError(f"{where}: channel names must not be empty")
+
+
+@dataclass(frozen=True)
+class RobotLinkStatus:
+    """The robot side's view of the link (never mutated; a new one per tick)."""
+    t: float = 0.0
+    mode: str = "waiting"  # one of ROBOT_MODES
+    received: int = 0  # new command messages seen
+    valid: int = 0
+    rejected: dict = field(default_factory=dict)
+    missed: int = 0
+    last_sequence: int = -1
+    last_valid_sequence: int = -1
+    last_valid_time: float = float("nan")  # robot time the newest valid command arrived
+    last_status_sequence: int = -1  # status_sequence of the newest valid command
+    commanded_mode: int = MODE_OFF  # mode of the newest valid command
+    torques: tuple = (0.0,) * len(ACTUATED_JOINTS)  # of the newest valid command
+    watchdog_trips: int = 0
+    transitions: tuple = ()  # (t, from, to, reason)
+    last_reject: str = ""
+
+    @property
+    def rejected_total(self) -> int:
+        return int(sum(self.rejected.values()))
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+class CommandDecoder(LeafSystem):
+    """The motor server: dreamer_command_t -> motor torques, with its modes and
+    watchdog (module docstring).
+
+      in   command            AbstractValue[dreamer_command_t]
+      in   joint_velocities   12, the actuated joints' velocities (for the damping)
+      out  motor_torques      12
+      out  robot_link_status  AbstractValue[RobotLinkStatus]
+    """
+
+    def __init__(self, period: float, config: RobotLinkConfig | None = None):
+        super().__init__()
+        self.config = config or RobotLinkConfig()
+        self.config.Validate()
+        self._damping = np.asarray(self.config.damping, float)
+        self._memo = (None, None)
+        self._cmd_in = self.DeclareAbstractInputPort(
+            "command", AbstractValue.Make(dreamer_command_t()))
+        self._v_in = self.DeclareVectorInputPort("joint_velocities", len(ACTUATED_JOINTS))
+        self._link = self.DeclareAbstractState(AbstractValue.Make(RobotLinkStatus()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Update)
+        self.DeclareVectorOutputPort("motor_torques", len(ACTUATED_JOINTS), self._CalcTorques)
+        self.DeclareStateOutputPort("robot_link_status", self._link)
+
+    def _Decode(self, msg):
+        key = (id(msg), msg.sequence, msg.utime)
+        if self._memo[0] != key:
+            try:
+                value = (decode_command(msg), None)
+            except MessageError as e:
+                value = (None, e)
+            self._memo = (key, value)
+        return self._memo[1]
+
+    def _Resolve(self, context, link: RobotLinkStatus):
+        """(mode, reason, changes to the link status) at this instant."""
+        t = context.get_time()
+        msg = self._cmd_in.Eval(context)
+        changes = {}
+        if command_present(msg) and msg.sequence != link.last_sequence:
+            changes["received"] = link.received + 1
+            changes["last_sequence"] = int(msg.sequence)
+            if link.last_sequence >= 0 and msg.sequence > link.last_sequence + 1:
+                changes["missed"] = link.missed + int(msg.sequence - link.last_sequence - 1)
+            decoded, err = self._Decode(msg)
+            if err is None:
+                mode, tau = decoded
+                changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
+                               last_valid_time=t, last_status_sequence=int(msg.status_sequence),
+                               commanded_mode=mode, torques=tuple(tau.tolist()))
+            else:
+                rejected = dict(link.rejected)
+                rejected[err.reason] = rejected.get(err.reason, 0) + 1
+                changes.update(rejected=rejected, last_reject=str(err))
+        c = self.config
+        last_valid = changes.get("last_valid_time", link.last_valid_time)
+        commanded = changes.get("commanded_mode", link.commanded_mode)
+        if link.mode == "watchdog_off":
+            return "watchdog_off", "latched", changes
+        if math.isnan(last_valid):
+            return "waiting", "no valid command yet", changes
+        age = t - last_valid
+        if age > c.watchdog_timeout + 1e-9:
+            if age > c.watchdog_timeout + c.damp_duration + 1e-9:
+                return "watchdog_off", f"damped for {c.damp_duration:g} s", changes
+            return "watchdog_damp", (f"no valid command for {1e3 * age:.1f} ms "
+                                     f"(timeout {1e3 * c.watchdog_timeout:g} ms)"), changes
+        if link.mode == "watchdog_damp" and not c.resume_after_damp:
+            return "watchdog_damp", "latched", changes
+        return _COMMANDED[commanded], "command", changes
+
+    def _CalcTorques(self, context, output):
+        link = context.get_abstract_state(self._link).get_value()
+        mode, _, changes = self._Resolve(context, link)
+        if mode == "run":
+            output.SetFromVector(np.asarray(changes.get("torques", link.torques)))
+        elif mode in ("damp", "watchdog_damp"):
+            output.SetFromVector(-self._damping * self._v_in.Eval(context))
+        else:
+            output.SetFromVector(np.zeros(len(ACTUATED_JOINTS)))
+
+    def _Update(self, context, state):
+        t = context.get_time()
+        link = context.get_abstract_state(self._link).get_value()
+        mode, reason, changes = self._Resolve(context, link)
+        changes["t"] = t
+        if mode != link.mode:
+            changes["mode"] = mode
+            changes["transitions"] = link.transitions + ((t, link.mode, mode, reason),)
+            if mode == "watchdog_damp" and link.mode != "watchdog_damp":
+                changes["watchdog_trips"] = link.watchdog_trips + 1
+        state.get_mutable_abstract_state(self._link).set_value(replace(link, **changes))
+
+
+class StatusEncoder(LeafSystem):
+    """Sensor bundle + robot link status -> dreamer_status_t. The sequence number of
+    the sample at t_k = k * period is sequence_offset + k + 1 (a numeric parameter, so
+    that statuses published before the simulation starts keep the numbering)."""
+
+    def __init__(self, period: float, publish_offset: float):
+        super().__init__()
+        self._period = float(period)
+        self._offset = float(publish_offset)
+        self._bundle_in = self.DeclareVectorInputPort("sensor_bundle", SENSOR_BUNDLE_SIZE)
+        self._link_in = self.DeclareAbstractInputPort("robot_link_status",
+                                                      AbstractValue.Make(RobotLinkStatus()))
+        self._seq_param = self.DeclareNumericParameter(BasicVector([0.0]))
+        self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make(dreamer_status_t()),
+                                       self._Calc)
+
+    def SetSequenceOffset(self, context, offset: int) -> None:
+        context.get_mutable_numeric_parameter(self._seq_param).SetFromVector([float(offset)])
+
+    def SequenceAt(self, context, t: float) -> int:
+        offset = int(context.get_numeric_parameter(self._seq_param).get_value()[0])
+        return offset + int(math.floor((t - self._offset) / self._period + 0.5)) + 1
+
+    def Message(self, context, *, t=None, sequence=None) -> dreamer_status_t:
+        t = context.get_time() if t is None else t
+        link = self._link_in.Eval(context)
+        k = int(math.floor((t - self._offset) / self._period + 0.5))
+        seq = self.SequenceAt(context, t) if sequence is None else sequence
+        return status_from_bundle(self._bundle_in.Eval(context),
+                                  utime=utime_of(max(k, 0) * self._period), sequence=seq,
+                                  mode=MODE_CODE[link.mode],
+                                  last_command_sequence=link.last_valid_sequence)
+
+    def _Calc(self, context, output):
+        output.set_value(self.Message(context))
+
+
+class SimulatedRobotLcm(Diagram):
+    """See the module docstring. robot: a SimulatedRobot (not yet in a builder);
+    lcm: a DrakeLcm or an LCM URL."""
+
+    def __init__(self, robot, lcm=None, config: RobotLinkConfig | None = None):
+        super().__init__()
+        from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+        self.config = config or RobotLinkConfig()
+        self.config.Validate()
+        if lcm is None or isinstance(lcm, str):
+            lcm = DrakeLcm(lcm or DEFAULT_LCM_URL)
+        self.lcm = lcm
+        c = self.config
+        plant_period = robot.plant.time_step()
+        sample_period = robot.sensor_config.sample_period
+        if not (0 < c.publish_offset < min(plant_period, sample_period)):
+            raise ValueError("robot_link.publish_offset: must be in (0, plant period)")
+        b = DiagramBuilder()
+        self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+        self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(
+            channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
+            use_cpp_serializer=False))
+        self.robot = b.AddSystem(robot)
+        self.decoder = b.AddNamedSystem("motor_server", CommandDecoder(plant_period, c))
+        self.encoder = b.AddNamedSystem("status_encoder", StatusEncoder(sample_period,
+                                                                        c.publish_offset))
+        self.publisher = b.AddNamedSystem("status_publisher", LcmPublisherSystem.Make(
+            channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
+            publish_period=sample_period, publish_offset=c.publish_offset,
+            use_cpp_serializer=False))
+        # The drives' joint velocities: the actuated joints of the true state.
+        from pydrake.systems.primitives import MatrixGain
+        idx = robot.control_model_indices
+        select = np.zeros((len(ACTUATED_JOINTS), idx.nq + idx.nv))
+        select[np.arange(len(ACTUATED_JOINTS)), idx.nq + idx.actuated_v] = 1.0
+        velocities = b.AddNamedSystem("joint_velocities", MatrixGain(select))
+        b.Connect(robot.GetOutputPort("true_state"), velocities.get_input_port())
+        b.Connect(velocities.get_output_port(), self.decoder.GetInputPort("joint_velocities"))
+        b.Connect(self.subscriber.get_output_port(), self.decoder.GetInputPort("command"))
+        b.Connect(self.decoder.GetOutputPort("motor_torques"), robot.GetInputPort("motor_torques"))
+        b.Connect(robot.GetOutputPort("sensor_bundle"), self.encoder.GetInputPort("sensor_bundle"))
+        b.Connect(self.decoder.GetOutputPort("robot_link_status"),
+                  self.encoder.GetInputPort("robot_link_status"))
+        b.Connect(self.encoder.get_output_port(), self.publisher.get_input_port())
+        b.ExportInput(robot.GetInputPort("external_forces"), "external_forces")
+        for name in ("true_state", "true_terrain_normals", "plant_state", "query_object",
+                     "contact_results", "sensor_bundle"):
+            b.ExportOutput(robot.GetOutputPort(name), name)
+        b.ExportOutput(self.decoder.GetOutputPort("motor_torques"), "applied_torques")
+        b.ExportOutput(self.decoder.GetOutputPort("robot_link_status"), "robot_link_status")
+        b.ExportOutput(self.encoder.get_output_port(), "status")
+        b.BuildInto(self)
+        self.set_name("simulated_robot_lcm")
+        self.sim = robot.sim
+        self.plant = robot.plant
+        self.plant_period = plant_period
+        self.sample_period = sample_period
+
+    def SetStanding(self, root_context, **kwargs):
+        self.robot.SetStanding(self.robot.GetMyMutableContextFromRoot(root_context), **kwargs)
+
+    def PublishStatusNow(self, root_context, sequence: int) -> dreamer_status_t:
+        """Publishes the status of the current sample with the given sequence number,
+        outside a simulator step (before the start). Returns the message."""
+        ctx = self.encoder.GetMyContextFromRoot(root_context)
+        msg = self.encoder.Message(ctx, sequence=sequence)
+        self.lcm.Publish(self.config.status_channel, msg.encode())
+        return msg
+
+    def SetSequenceOffset(self, root_context, offset: int) -> None:
+        self.encoder.SetSequenceOffset(self.encoder.GetMyMutableContextFromRoot(root_context),
+                                       offset)
+
+    def ReceiveNow(self, root_context, timeout_ms: int = 0) -> int:
+        """As HardwareInterface.ReceiveNow, for the command subscriber."""
+        n = self.lcm.HandleSubscriptions(int(timeout_ms))
+        ctx = self.subscriber.GetMyMutableContextFromRoot(root_context)
+        self.subscriber.ExecuteForcedEvents(ctx, publish=False)
+        return n
+
+    def GetLinkStatus(self, root_context) -> RobotLinkStatus:
+        return self.GetOutputPort("robot_link_status").Eval(self.GetMyContextFromRoot(root_context))
+
+
+__all__ = ["SimulatedRobotLcm", "RobotLinkConfig", "RobotLinkStatus", "CommandDecoder",
+           "StatusEncoder", "ROBOT_MODES", "DEFAULT_DAMPING"]
