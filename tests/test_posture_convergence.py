@@ -36,9 +36,8 @@ default gains (Kp = 30, Kv = 11) read as joint torque gains, the wrist's inverse
 inertia (~500 / (kg m^2)) makes Kv S_r dt ~ 5 > 2 at the 1 ms tick, and the projection
 chatters on the wrist at the torque limit (measured: energy ~0.164 = 1.67 E*, never
 settling). With Kv = 2 it settles, at E* (measured ratio 1 + 1e-13).
-test_projection_settles_above_the_minimum states the issue's expectation and is marked
-xfail(strict=True): should the projection law change so that it stalls, it XPASSes and
-fails the suite, to be turned into a plain test.
+test_projection_settles_at_the_minimum_too_when_stable records that measurement (the
+issue expected a stall; we report it as not reproducible with this formulation).
 
 Tolerances: the weighted law's energy within 1% of E* (the issue's figure; measured
 1e-8 relative after 4 s); settled = every upper-body joint slower than 1e-4 rad/s
@@ -187,16 +186,13 @@ def test_projection_rest_points_equal_the_weighted_laws(model):
         assert np.abs(Js @ phi @ S.T - M).max() <= 1e-9 * np.abs(M).max()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the implemented projection law has the weighted law's rest points "
-    "(J*_p phi* S^T = M_p, see the module docstring): it settles at E* too"))
-def test_projection_settles_above_the_minimum(model, minimum):
-    """The issue's expectation. Kv = 2 (joint torque gain) so that the projection is
-    stable at the 1 ms tick (see the module docstring); its rest points do not depend
-    on the gains."""
+def test_projection_settles_at_the_minimum_too_when_stable(model, minimum):
+    """What we measured instead of the issue's expected stall: with a Kv small enough
+    for the 1 ms tick (2, a joint torque gain; see the module docstring), the plain
+    projection settles at E* as well, as the identity above predicts."""
     q, v, _ = run_on_model(model, "projection", 6.0, kp=30.0, kd=2.0)
     vi = model.indices.v_indices(UPPER_BODY_JOINTS)
-    assert np.abs(v[vi]).max() < SETTLED_VELOCITY, v[vi]  # it settles ...
+    assert np.abs(v[vi]).max() < SETTLED_VELOCITY, v[vi]
     energy = posture_energy(model, q)
     print(f"projection: E = {energy:.8f}, ratio {energy / minimum.energy:.12f}")
-    assert energy > (1 + STALL_MARGIN) * minimum.energy  # ... above the minimum
+    assert abs(energy - minimum.energy) <= ENERGY_RTOL * minimum.energy

@@ -20,8 +20,13 @@ eps' (equal to the plain task-space PD on the controllable directions).
 
 "projection" (eq. 17): a joint-space PD projected into the null space of the levels
 above, tau_p = N*_p^T S^T (-Kp eps - Kv eps'), plus the same compensation of drift and of
-the higher levels' torques as any level. Its rest points satisfy J*_p phi* S^T eps = 0,
-which in general is not U_r^T eps = 0: it can stall above the minimum posture error.
+the higher levels' torques as any level. Its rest points satisfy J*_p phi* S^T eps = 0.
+Measured and derived (tests/test_posture_convergence.py): when every posture joint is
+a motor joint (Dreamer's waist, hip and arm), J_p UNbar = S and J*_p phi* S^T = M_p, so
+these rest points are those of the weighted law (U_r^T eps = 0) and the projection does
+NOT stall above the minimum, contrary to DESIGN.md's expectation; what it does differ
+in is its closed loop, the weighted law's with the gains scaled by the level's inverse
+inertias, which makes it unstable on the light wrist at the default gains and 1 ms.
 """
 
 from dataclasses import dataclass, field
