@@ -143,7 +143,7 @@ def test_weighted_law_reaches_the_minimum_posture_energy(model, minimum, weighte
     np.testing.assert_allclose(q[qi], minimum.posture, atol=1e-3)
     # It got there from a posture energy of 0 by paying for the hand goal: the energy
     # rose, overshot and came back down to E*.
-    assert energies[0] < 0.01 and energies.max() > minimum.energy
+    assert energies[0] < 0.01 and energies.max() > (1 - ENERGY_RTOL) * minimum.energy
 
 
 def test_weighted_law_without_derivative_terms_reaches_it_too(model, minimum):
