@@ -25,7 +25,7 @@ class ControllerSystem(Diagram):
     def __init__(self, model, skills: dict, *, initial_skill="hold", period=1e-3,
                  safety: SafetyConfig | None = None, state_source="estimator",
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
-                 initial_pose=None):
+                 initial_pose=None, terrain_map=None):
         super().__init__()
         if state_source not in STATE_SOURCES:
             raise ValueError(f"state_source '{state_source}' unknown, allowed {list(STATE_SOURCES)}")
@@ -40,7 +40,8 @@ class ControllerSystem(Diagram):
         if state_source == "estimator":
             from dreamer_drake.estimator import Estimator
             self.estimator = b.AddNamedSystem("estimator", Estimator(
-                model, config=estimator_config, initial_pose=initial_pose))
+                model, config=estimator_config, initial_pose=initial_pose,
+                terrain=terrain_map))
             est = self.estimator
             b.ExportInput(est.GetInputPort("sensor_bundle"), "sensor_bundle")
             state_port = est.GetOutputPort("estimated_state")

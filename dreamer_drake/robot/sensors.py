@@ -63,13 +63,13 @@ class SensorConfig:
     gyro_noise_std: float = 0.003
     # Gyro constant bias (rad/s, IMU frame): ~0.1 deg/s per axis, an uncalibrated MEMS
     # gyro's turn-on bias.
-    gyro_bias: list = field(default_factory=lambda: [0.0017, -0.0012, 0.0015])
+    gyro_bias: list[float] = field(default_factory=lambda: [0.0017, -0.0012, 0.0015])
     # Accelerometer white noise per sample (m/s^2, std): ~2 mg.
     accel_noise_std: float = 0.02
     # Accelerometer constant bias (m/s^2, IMU frame): 2-3 mg, a calibrated MEMS part.
     # A bias b tilts the gravity direction by ~|b_xy| / g (0.12 deg here); no
     # estimator can remove it without an external reference.
-    accel_bias: list = field(default_factory=lambda: [0.02, -0.015, 0.03])
+    accel_bias: list[float] = field(default_factory=lambda: [0.02, -0.015, 0.03])
     # Encoder quantization step (rad): 16 bits per joint turn.
     encoder_resolution: float = 2 * math.pi / 2 ** 16
     # "measured" (true velocity + noise) or "finite_difference" (of quantized positions).
@@ -79,7 +79,7 @@ class SensorConfig:
     # White noise of the measured torques (N m, std).
     torque_noise_std: float = 0.0
     # Motor-enable flags reported in the bundle: upper body motors, base (wheel) motors.
-    motor_enable: list = field(default_factory=lambda: [1.0, 1.0])
+    motor_enable: list[float] = field(default_factory=lambda: [1.0, 1.0])
 
     def Validate(self, where: str = "sensors") -> None:
         if not self.sample_period > 0:

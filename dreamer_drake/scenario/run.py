@@ -78,14 +78,18 @@ def build(scenario, meshcat=None):
     scenario.Validate()
     builder = DiagramBuilder()
     robot = builder.AddNamedSystem("simulated_robot", SimulatedRobot(SimulatedPlantConfig(
-        plant=scenario.plant, rollers=scenario.rollers, terrain=scenario.terrain)))
+        plant=scenario.plant, rollers=scenario.rollers, terrain=scenario.terrain),
+        sensor_config=scenario.sensors))
+    terrain_map = robot.sim.terrain if (scenario.estimator_terrain_map and
+                                        scenario.terrain.kind != "tilt") else None
     model = ControlModel()
     pose = scenario.initial_pose
     skills = make_skills(scenario)
     controller = builder.AddNamedSystem("controller_system", ControllerSystem(
         model, skills, initial_skill=scenario.initial_skill,
         period=scenario.controller_period, safety=scenario.safety,
-        state_source=scenario.state_source,
+        state_source=scenario.state_source, estimator_config=scenario.estimator,
+        terrain_map=terrain_map,
         upper_body_enabled=scenario.upper_body_enabled,
         base_enabled=scenario.base_enabled,
         initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg))))

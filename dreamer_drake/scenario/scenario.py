@@ -12,6 +12,8 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
+from dreamer_drake.estimator.estimator import EstimatorConfig
+from dreamer_drake.robot.sensors import SensorConfig
 from dreamer_drake.scenario.disturbances import DisturbancesConfig
 from dreamer_drake.skills.operator_events import OperatorEvent
 from dreamer_drake.skills.skill_config import SkillConfig
@@ -48,6 +50,12 @@ class Scenario:
     plant: MultibodyPlantConfig = field(default_factory=default_plant_config)
     rollers: OmniRollerConfig = field(default_factory=OmniRollerConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    # The simulated IMU and encoders (noise, bias, rates), and the estimator.
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    # Give the estimator the static terrain's map (per-wheel normals on the boards);
+    # False: it takes the base's plane under every wheel.
+    estimator_terrain_map: bool = True
     initial_pose: InitialPoseConfig = field(default_factory=InitialPoseConfig)
     # Extra skills (added to the built-in hold, safe, balance, kinesthetic,
     # hand_tracking; a skill of the same name replaces the built-in one).
@@ -80,6 +88,7 @@ class Scenario:
         if not self.log_period > 0:
             raise ValueError(f"{where}.log_period: must be > 0 s")
         self.terrain.Validate(f"{where}.terrain")
+        self.estimator.Validate(f"{where}.estimator")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
             raise ValueError(f"{where}.metrics: unknown {unknown}, allowed {list(METRIC_NAMES)}")

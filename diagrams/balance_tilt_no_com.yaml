@@ -1,0 +1,23 @@
+# Balance on a tilting platform (paper Fig. 4). The platform pitches the robot forward
+# and backward about world y (axis_yaw_deg 90: downhill towards the front wheel, then
+# towards the rear edge of the support triangle). Static limits of the model
+# (python -m dreamer_drake.analysis.tilt_limits): tipping 24.0 deg forward / 19.3 deg
+# backward with the best posture, but holding still with friction 0.8 limits the
+# forward tilt to 14.1 deg (the CoM shift unloads the two driving wheels); we run
+# +-12 deg, the largest round amplitude under both with margin for the dynamics.
+# Skill: base (holding its place) > posture: the CoM task removed.
+name: balance_tilt_no_com
+description: no balance task (posture only) on the same platform
+duration: 20.0
+state_source: estimator
+terrain:
+  kind: tilt
+  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 12.0, period_s: 8.0, start_s: 2.0}
+initial_skill: tilt_balance
+upper_body_enabled: true
+base_enabled: true
+skills:
+  - name: tilt_balance
+    levels:
+      - [{type: base, kp: 10.0, kd: 6.0}]
+      - [{type: posture, kp: 30.0, kd: 11.0}]
