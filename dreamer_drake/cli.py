@@ -15,6 +15,12 @@ SUBCOMMANDS = {
     "view": ("dreamer_drake.view", "show the robot standing on a terrain in Meshcat"),
     "simulate": ("dreamer_drake.simulate", "run a scenario (diagrams/*.yaml), print its metrics"),
     "benchmark": ("dreamer_drake.benchmark_command", "time the controller and estimator ticks"),
+    "controller": ("dreamer_drake.controller_process",
+                   "run a scenario's controller system in real time against the robot over LCM"),
+    "robot-sim": ("dreamer_drake.robot_sim_process",
+                  "the simulated robot behind the LCM channels, in real time"),
+    "link-status": ("dreamer_drake.hardware.link_monitor",
+                    "show the live state of the LCM link (rates, latency, drops, watchdogs)"),
 }
 
 PROG = "dreamer-drake"

@@ -1,0 +1,299 @@
+"""`dreamer-drake controller --scenario FILE --lcm-url URL`: the controller system of a
+scenario (skill state machine, estimator, whole-body controller, the scenario's
+operator events) run in real time against the robot's LCM channels, through the
+HardwareInterface (dreamer_drake/hardware). Nothing of the controller system changes
+from `simulate`.
+
+Start-up: it waits for the first valid status (--wait-timeout), then starts its clock
+at 0 (the scenario's event times count from there) and ticks every estimator period
+(1 ms), the whole-body controller every controller_period of the scenario (override
+with --set controller_period=0.005). Each command is published right after its tick.
+
+Clock (--clock): "status" (default) ticks as soon as the robot's status for the tick
+has arrived, or, when it is late, at the time it was due plus --sync-grace-ms: the
+controller follows the robot's clock (least latency on hardware; a simulated robot
+slower than real time is followed, not outrun). "wall" ticks on this machine's clock
+at --realtime-rate, whatever the robot does.
+
+Watchdog: no valid status for --watchdog-ms (default 20) -> MODE_DAMP commands until
+valid statuses return; every trip is printed and counted. A tick whose command goes
+out later than one controller period after its scheduled time is an overrun (counted).
+On Ctrl-C / SIGTERM, or at the end of --duration, it publishes MODE_DAMP commands and
+exits (the robot damps its joints at once instead of waiting for its own watchdog).
+
+--metrics-json writes: latency_median_us, latency_p99_us (status received -> the
+command computed from it published), overruns, watchdog_trips, rejected_messages,
+and the loop and link figures.
+"""
+
+import json
+import math
+import sys
+import time
+
+from dreamer_drake.cli import UsageError
+
+
+def add_arguments(parser):
+    parser.add_argument("--scenario", required=True, metavar="FILE",
+                        help="scenario YAML (diagrams/*.yaml); state_source must be estimator")
+    parser.add_argument("--lcm-url", default=None, metavar="URL",
+                        help="LCM URL (default udpm://239.255.76.67:7667?ttl=0)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="run time (s; default the scenario's duration; 0: until stopped)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario field, e.g. --set controller_period=0.005")
+    parser.add_argument("--watchdog-ms", type=float, default=20.0,
+                        help="no valid status for this long -> damp commands (default 20)")
+    parser.add_argument("--wait-timeout", type=float, default=30.0,
+                        help="seconds to wait for the first status (0: forever; default 30)")
+    parser.add_argument("--clock", choices=("status", "wall"), default="status",
+                        help="tick on the robot's statuses (default) or on the wall clock")
+    parser.add_argument("--sync-grace-ms", type=float, default=5.0,
+                        help="--clock status: how long a late status is waited for (default 5)")
+    parser.add_argument("--realtime-rate", type=float, default=1.0,
+                        help="clock rate against the wall clock (default 1; <1 to rehearse "
+                        "on a slow machine, with robot-sim at the same rate)")
+    parser.add_argument("--status-channel", default=None, help="default DREAMER_STATUS")
+    parser.add_argument("--command-channel", default=None, help="default DREAMER_COMMAND")
+    parser.add_argument("--metrics-json", metavar="PATH", help="write the run's figures as JSON")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="operator buttons (enable upper body / base, emergency stop) "
+                        "in Meshcat")
+    parser.add_argument("--quiet", action="store_true", help="no periodic status line")
+
+
+def _check(args):
+    from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.set:
+            scenario = apply_overrides(scenario, args.set)
+    except (ValueError, FileNotFoundError) as e:
+        raise UsageError(str(e)) from None
+    if scenario.state_source != "estimator":
+        raise UsageError(f"{args.scenario}: state_source must be 'estimator' for a hardware "
+                         f"run (only the sensors cross the link), got '{scenario.state_source}'")
+    if args.duration is not None and not (args.duration >= 0 and math.isfinite(args.duration)):
+        raise UsageError(f"--duration: must be >= 0 s, got {args.duration}")
+    if not (args.watchdog_ms > 0 and math.isfinite(args.watchdog_ms)):
+        raise UsageError(f"--watchdog-ms: must be > 0, got {args.watchdog_ms}")
+    if not (args.wait_timeout >= 0):
+        raise UsageError(f"--wait-timeout: must be >= 0 s, got {args.wait_timeout}")
+    if not (args.sync_grace_ms >= 0 and math.isfinite(args.sync_grace_ms)):
+        raise UsageError(f"--sync-grace-ms: must be >= 0, got {args.sync_grace_ms}")
+    if not (0 < args.realtime_rate <= 10):
+        raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
+    return scenario
+
+
+def build(scenario, lcm, hw_config, meshcat=None):
+    """(diagram, parts): ControllerSystem + HardwareInterface + the operator events."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from dreamer_drake.hardware.hardware_interface import HardwareInterface
+    from dreamer_drake.hardware.loopback import make_controller
+    from dreamer_drake.model import ControlModel
+    from dreamer_drake.scenario.run import make_skills
+    from dreamer_drake.skills.operator_events import OperatorEventSource
+    b = DiagramBuilder()
+    model = ControlModel()
+    skills = make_skills(scenario)
+    controller = b.AddNamedSystem("controller_system", make_controller(scenario, model, skills))
+    hw = b.AddNamedSystem("hardware_interface", HardwareInterface(lcm, hw_config))
+    b.Connect(hw.GetOutputPort("sensor_bundle"), controller.GetInputPort("sensor_bundle"))
+    b.Connect(controller.GetOutputPort("motor_torques"), hw.GetInputPort("motor_torques"))
+    events = b.AddNamedSystem("operator_events", OperatorEventSource(
+        list(scenario.events), meshcat=meshcat, skills=sorted(skills)))
+    b.Connect(events.get_output_port(), controller.GetInputPort("operator_events"))
+    diagram = b.Build()
+    diagram.set_name("controller_process")
+    return diagram, dict(controller=controller, hw=hw, events=events, model=model)
+
+
+class _Watch:
+    """Arrival times of statuses, and the per-command bookkeeping of the loop."""
+
+    def __init__(self, hw, context, hw_config, print_every=1.0, quiet=False):
+        from dreamer_drake.hardware.realtime import ArrivalLog
+        self.hw = hw
+        self.context = context
+        self.config = hw_config
+        self.arrivals = ArrivalLog()
+        self.latency = []  # s, status arrival -> command published
+        self.cmd_time = []  # s, scheduled tick -> command published
+        self.overruns = 0
+        self.commands = 0
+        self.damp_commands = 0
+        self.ratio = max(1, int(round(hw_config.command_period / hw_config.status_period)))
+        self.budget = hw_config.command_period
+        self.quiet = quiet
+        self.print_every = print_every
+        self._next_print = time.perf_counter() + print_every
+        self._trips_seen = 0
+        self._recover_seen = 0
+        self._window = []
+        self.schedule = None  # a StatusSchedule to feed
+
+    def OnStatus(self, data: bytes) -> None:
+        try:
+            from dreamer_drake.hardware.messages import peek_status
+            now = time.perf_counter()
+            utime, seq = peek_status(data)
+            self.arrivals.put(seq, now)
+            if self.schedule is not None:
+                self.schedule.OnStatus(utime, now)
+        except Exception:  # never raise into LCM's C callback
+            pass
+
+    def OnTick(self, j, t, target, begin, end, status):
+        from dreamer_drake.hardware.lcmtypes import MODE_RUN
+        hw_ctx = self.hw.GetMyContextFromRoot(self.context)
+        if j % self.ratio == 0:
+            msg = self.hw.GetOutputPort("command").Eval(hw_ctx)
+            self.commands += 1
+            if msg.mode == MODE_RUN:
+                arrived = self.arrivals.get(msg.status_sequence)
+                if arrived is not None:
+                    self.latency.append(end - arrived)
+                    self._window.append(end - arrived)
+            else:
+                self.damp_commands += 1
+            self.cmd_time.append(end - target)
+            if end - target > self.budget:
+                self.overruns += 1
+        link = self.hw.GetOutputPort("link_status").Eval(hw_ctx)
+        if link.watchdog_trips > self._trips_seen:
+            self._trips_seen = link.watchdog_trips
+            print(f"[controller] t = {t:8.3f} s  WATCHDOG: no valid status for more than "
+                  f"{1e3 * self.config.watchdog_timeout:g} ms -> sending DAMP "
+                  f"(trip {link.watchdog_trips})", file=sys.stderr, flush=True)
+        if len(link.recover_times) > self._recover_seen:
+            self._recover_seen = len(link.recover_times)
+            print(f"[controller] t = {t:8.3f} s  status back: sending RUN", file=sys.stderr,
+                  flush=True)
+        if not self.quiet and end >= self._next_print:
+            self._next_print = end + self.print_every
+            from dreamer_drake.hardware.realtime import percentiles
+            med, p99 = percentiles(self._window)
+            self._window = []
+            lat = "-" if med is None else f"{med * 1e6:.0f}/{p99 * 1e6:.0f} us"
+            print(f"[controller] t = {t:8.3f} s  link {link.state:7s} statuses {link.valid} "
+                  f"rejected {link.rejected_total} missed {link.missed}  latency med/p99 {lat}"
+                  f"  overruns {self.overruns}", file=sys.stderr, flush=True)
+        return True
+
+
+def _wait_first_status(hw, context, lcm, timeout, channel, url):
+    from dreamer_drake.hardware.messages import MessageError, decode_status, status_present
+    deadline = None if timeout == 0 else time.perf_counter() + timeout
+    print(f"[controller] waiting for status on {channel} at {url} ...", file=sys.stderr,
+          flush=True)
+    while True:
+        hw.ReceiveNow(context, timeout_ms=50)
+        msg = hw.NewestStatus(context)
+        if status_present(msg):
+            try:
+                decode_status(msg)
+                return msg
+            except MessageError:
+                pass
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
+
+
+def main(args) -> int:
+    scenario = _check(args)
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.analysis import Simulator
+
+    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+    from dreamer_drake.hardware.loopback import hardware_config_for
+    from dreamer_drake.hardware.realtime import (
+        PacedLoop, StatusSchedule, WallSchedule, install_stop_handlers, limit_blas_threads,
+        summary_us)
+    limit_blas_threads(1)
+    url = args.lcm_url or DEFAULT_LCM_URL
+    overrides = dict(watchdog_timeout=args.watchdog_ms / 1e3)
+    if args.status_channel:
+        overrides["status_channel"] = args.status_channel
+    if args.command_channel:
+        overrides["command_channel"] = args.command_channel
+    try:
+        hw_config = hardware_config_for(scenario, **overrides)
+        hw_config.Validate()
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    lcm = DrakeLcm(url)
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import Meshcat
+        meshcat = Meshcat()
+        print(f"Meshcat (operator buttons): {meshcat.web_url()}", flush=True)
+    diagram, parts = build(scenario, lcm, hw_config, meshcat)
+    hw = parts["hw"]
+    context = diagram.CreateDefaultContext()
+    simulator = Simulator(diagram, context)
+    watch = _Watch(hw, context, hw_config, quiet=args.quiet)
+    lcm.Subscribe(hw_config.status_channel, watch.OnStatus)
+    simulator.Initialize()
+    first = _wait_first_status(hw, context, lcm, args.wait_timeout, hw_config.status_channel, url)
+    if first is None:
+        print(f"[controller] no valid status on {hw_config.status_channel} at {url} within "
+              f"{args.wait_timeout:g} s", file=sys.stderr)
+        return 3
+    print(f"[controller] first status (sequence {first.sequence}); running "
+          f"{scenario.name or args.scenario}, controller period "
+          f"{1e3 * scenario.controller_period:g} ms, watchdog {args.watchdog_ms:g} ms",
+          file=sys.stderr, flush=True)
+    T = scenario.duration if args.duration is None else args.duration
+    if T == 0:
+        T = math.inf
+    if args.clock == "status":
+        schedule = StatusSchedule(hw_config.status_period, rate=args.realtime_rate,
+                                  grace=args.sync_grace_ms / 1e3,
+                                  time_offset=first.utime * 1e-6)
+        schedule.OnStatus(first.utime, time.perf_counter())
+        watch.schedule = schedule
+    else:
+        schedule = WallSchedule(rate=args.realtime_rate)
+    loop = PacedLoop(simulator, lcm, hw_config.status_period, schedule=schedule,
+                     publish_offset=hw_config.publish_offset, on_tick=watch.OnTick)
+    install_stop_handlers(loop)
+    try:
+        stats = loop.Run(T)
+    finally:
+        # Stop safely: the robot damps at once.
+        t_end = context.get_time()
+        last = hw.encoder.Tick(t_end) + 1
+        for k in range(3):
+            hw.PublishCommand(hw.DampCommand(t_end, last + 1 + k))
+            time.sleep(0.001)
+    link = hw.GetLinkStatus(context)
+    lat = summary_us(watch.latency)
+    cmd = summary_us(watch.cmd_time)
+    metrics = {
+        "latency_median_us": lat["median_us"], "latency_p99_us": lat["p99_us"],
+        "latency_max_us": lat["max_us"], "latency_count": lat["count"],
+        "overruns": watch.overruns, "watchdog_trips": link.watchdog_trips,
+        "rejected_messages": link.rejected_total, "rejected_by_reason": dict(link.rejected),
+        "statuses_received": link.received, "statuses_valid": link.valid,
+        "statuses_missed": link.missed, "commands": watch.commands,
+        "damp_commands": watch.damp_commands, "trip_times_s": list(link.trip_times),
+        "recover_times_s": list(link.recover_times),
+        "command_time_median_us": cmd["median_us"], "command_time_p99_us": cmd["p99_us"],
+        "command_time_max_us": cmd["max_us"],
+        "controller_period_s": scenario.controller_period,
+        "status_period_s": hw_config.status_period,
+        "watchdog_timeout_s": hw_config.watchdog_timeout,
+        "lcm_url": url, "clock": args.clock,
+    }
+    metrics.update({f"loop_{k}": v for k, v in stats.Summary().items()})
+    fsm = parts["controller"].GetOutputPort("fsm_state").Eval(
+        parts["controller"].GetMyContextFromRoot(context))
+    metrics["fsm_transitions"] = [list(tr) for tr in fsm.transitions]
+    print(json.dumps(metrics, indent=2))
+    if args.metrics_json:
+        with open(args.metrics_json, "w") as f:
+            json.dump(metrics, f, indent=2)
+    return 0

@@ -1,0 +1,188 @@
+"""`dreamer-drake link-status --lcm-url URL`: the live state of the hardware link, from
+a third process that only listens (it can run beside a real robot and controller).
+
+Every --interval seconds it prints (or, with --json, writes one JSON object per line):
+  status / command rate (Hz over the interval) and the sequence numbers missed,
+  the status -> command latency seen here (the arrival of status N to the arrival of
+    the command whose status_sequence is N: both cross the same link to this
+    listener, so it is the controller's share plus the link's, median and p99),
+  the age of the newest status and command (ms),
+  the robot's motor mode (run / damp / off, from the status) and the controller's
+    command mode, and a verdict on each watchdog:
+      controller watchdog  tripped when the controller sends MODE_DAMP while the
+                           robot's statuses still flow (it has stopped trusting them)
+      robot watchdog       tripped when the robot damps or is off while the newest
+                           command asks it to run, or no command came for 50 ms
+      link                 "down" when no status came for 50 ms
+"""
+
+import json
+import math
+import struct
+import sys
+import time
+
+from dreamer_drake.cli import UsageError
+
+STALE_S = 0.050
+_MODE_NAMES = {0: "off", 1: "damp", 2: "run"}
+
+
+class LinkStats:
+    """Counts what it is fed (raw message bytes and their arrival times, s)."""
+
+    def __init__(self):
+        from dreamer_drake.hardware.realtime import ArrivalLog
+        self._arrivals = ArrivalLog()
+        self.status_total = 0
+        self.command_total = 0
+        self.status_missed = 0
+        self.command_missed = 0
+        self.status_undecodable = 0
+        self._status_seq = None
+        self._command_seq = None
+        self.last_status_time = None
+        self.last_command_time = None
+        self.robot_mode = None
+        self.command_mode = None
+        self.robot_last_command_sequence = None
+        self._window()
+
+    def _window(self):
+        self.w_status = 0
+        self.w_command = 0
+        self.w_latency = []
+
+    def OnStatus(self, data: bytes, t: float) -> None:
+        from dreamer_drake.hardware.lcmtypes import dreamer_status_t
+        from dreamer_drake.hardware.messages import peek_status
+        try:
+            _, seq = peek_status(data)
+        except struct.error:
+            self.status_undecodable += 1
+            return
+        self.status_total += 1
+        self.w_status += 1
+        if self._status_seq is not None and seq > self._status_seq + 1:
+            self.status_missed += seq - self._status_seq - 1
+        self._status_seq = seq
+        self._arrivals.put(seq, t)
+        self.last_status_time = t
+        try:
+            msg = dreamer_status_t.decode(data)
+            self.robot_mode = int(msg.mode)
+            self.robot_last_command_sequence = int(msg.last_command_sequence)
+        except (ValueError, struct.error):
+            self.status_undecodable += 1
+
+    def OnCommand(self, data: bytes, t: float) -> None:
+        from dreamer_drake.hardware.messages import peek_command
+        try:
+            _, seq, status_seq = peek_command(data)
+            mode = struct.unpack_from(">b", data, 32)[0]
+        except struct.error:
+            return
+        self.command_total += 1
+        self.w_command += 1
+        if self._command_seq is not None and seq > self._command_seq + 1:
+            self.command_missed += seq - self._command_seq - 1
+        self._command_seq = seq
+        self.last_command_time = t
+        self.command_mode = int(mode)
+        sent = self._arrivals.get(status_seq)
+        if sent is not None:
+            self.w_latency.append(t - sent)
+
+    def Report(self, now: float, interval: float) -> dict:
+        from dreamer_drake.hardware.realtime import percentiles
+        med, p99 = percentiles(self.w_latency)
+        status_age = None if self.last_status_time is None else now - self.last_status_time
+        command_age = None if self.last_command_time is None else now - self.last_command_time
+        link_up = status_age is not None and status_age < STALE_S
+        commands_flow = command_age is not None and command_age < STALE_S
+        robot_tripped = link_up and (
+            (self.robot_mode != 2 and self.command_mode == 2 and commands_flow)
+            or (self.robot_mode != 2 and not commands_flow and self.command_total > 0))
+        controller_tripped = link_up and commands_flow and self.command_mode == 1
+        r = {
+            "status_rate_hz": self.w_status / interval if interval > 0 else None,
+            "command_rate_hz": self.w_command / interval if interval > 0 else None,
+            "status_total": self.status_total, "command_total": self.command_total,
+            "status_missed": self.status_missed, "command_missed": self.command_missed,
+            "latency_median_us": None if med is None else med * 1e6,
+            "latency_p99_us": None if p99 is None else p99 * 1e6,
+            "status_age_ms": None if status_age is None else status_age * 1e3,
+            "command_age_ms": None if command_age is None else command_age * 1e3,
+            "robot_mode": _MODE_NAMES.get(self.robot_mode),
+            "command_mode": _MODE_NAMES.get(self.command_mode),
+            "robot_last_command_sequence": self.robot_last_command_sequence,
+            "link": "up" if link_up else "down",
+            "robot_watchdog": "tripped" if robot_tripped else ("ok" if link_up else "unknown"),
+            "controller_watchdog": "tripped" if controller_tripped else
+            ("ok" if commands_flow else "unknown"),
+        }
+        self._window()
+        return r
+
+
+def format_report(t: float, r: dict) -> str:
+    def f(v, fmt):
+        return "-" if v is None else format(v, fmt)
+    return (f"t = {t:7.1f} s  link {r['link']:4s}  status {f(r['status_rate_hz'], '6.0f')} Hz "
+            f"(missed {r['status_missed']})  command {f(r['command_rate_hz'], '5.0f')} Hz "
+            f"(missed {r['command_missed']})  latency med/p99 "
+            f"{f(r['latency_median_us'], '.0f')}/{f(r['latency_p99_us'], '.0f')} us  "
+            f"ages {f(r['status_age_ms'], '.1f')}/{f(r['command_age_ms'], '.1f')} ms  "
+            f"robot {r['robot_mode'] or '-'} (watchdog {r['robot_watchdog']})  "
+            f"controller {r['command_mode'] or '-'} (watchdog {r['controller_watchdog']})")
+
+
+def add_arguments(parser):
+    parser.add_argument("--lcm-url", default=None, metavar="URL",
+                        help="LCM URL (default udpm://239.255.76.67:7667?ttl=0)")
+    parser.add_argument("--status-channel", default=None, help="default DREAMER_STATUS")
+    parser.add_argument("--command-channel", default=None, help="default DREAMER_COMMAND")
+    parser.add_argument("--interval", type=float, default=1.0, help="report period (s)")
+    parser.add_argument("--duration", type=float, default=0.0,
+                        help="stop after this long (s; 0: until Ctrl-C)")
+    parser.add_argument("--json", action="store_true", help="one JSON object per report")
+
+
+def main(args) -> int:
+    if not (args.interval > 0 and math.isfinite(args.interval)):
+        raise UsageError(f"--interval: must be > 0 s, got {args.interval}")
+    if not (args.duration >= 0 and math.isfinite(args.duration)):
+        raise UsageError(f"--duration: must be >= 0 s, got {args.duration}")
+    import lcm as lcm_module
+
+    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+    from dreamer_drake.hardware.messages import COMMAND_CHANNEL, STATUS_CHANNEL
+    url = args.lcm_url or DEFAULT_LCM_URL
+    try:
+        lc = lcm_module.LCM(url)
+    except Exception as e:  # lcm raises a bare Exception for a bad provider
+        raise UsageError(f"--lcm-url {url}: {e}") from None
+    stats = LinkStats()
+    lc.subscribe(args.status_channel or STATUS_CHANNEL,
+                 lambda ch, data: stats.OnStatus(data, time.perf_counter()))
+    lc.subscribe(args.command_channel or COMMAND_CHANNEL,
+                 lambda ch, data: stats.OnCommand(data, time.perf_counter()))
+    t0 = last = time.perf_counter()
+    next_report = t0 + args.interval
+    try:
+        while True:
+            now = time.perf_counter()
+            if args.duration and now - t0 >= args.duration:
+                break
+            if now >= next_report:
+                r = stats.Report(now, now - last)
+                last = now
+                r["t"] = now - t0
+                print(json.dumps(r) if args.json else format_report(now - t0, r), flush=True)
+                next_report += args.interval
+                if next_report < now:
+                    next_report = now + args.interval
+            lc.handle_timeout(max(1, int(1000 * (next_report - time.perf_counter()))))
+    except KeyboardInterrupt:
+        pass
+    return 0

@@ -1,0 +1,290 @@
+"""The real-time loop of the two processes, and what it measures.
+
+PacedLoop advances a Simulator tick by tick, t_j = j * tick: it waits until the
+tick's wall-clock time, handling LCM messages as they arrive while it waits
+(DrakeLcm.HandleSubscriptions returns as soon as one is handled, so arrival times are
+taken when a message arrives, not at the next tick), then calls
+AdvanceTo(t_j + publish_offset): the subscribers store the newest messages, the tick's
+updates run and the tick's messages are published, all at once. (Drake's own pacing,
+set_target_realtime_rate, sleeps without pumping LCM, so a status arriving during the
+sleep would wait one more tick; and it cannot say which ticks were late.)
+
+Two schedules say when a tick is due:
+  WallSchedule    t0 + (t_j - t_start) / rate: the robot-sim, and the controller
+                  with --clock wall. When the loop is more than max_lag behind (a
+                  stall: the process was not scheduled) it gives that time up instead
+                  of racing through it (counted as slips).
+  StatusSchedule  the controller's default (--clock status): tick j is due as soon as
+                  the robot's status of the sample it reads has arrived (robot time
+                  t_j - tick, the direct diagram's timing), or else at the time that
+                  status would have come had the robot kept the rate since its newest
+                  status, plus `grace`. So the controller follows the robot's clock:
+                  on hardware it ticks right on the status (the least latency), and a
+                  simulated robot slower than real time does not leave it running
+                  ahead (its estimator would integrate time the robot did not live).
+                  When the statuses stop, it goes on at the rate after `grace`: its
+                  watchdog trips watchdog_timeout + grace after the last status.
+
+Also here: limit_blas_threads (the BLAS thread pools of numpy and scipy spin on every
+small matrix product and starve the other process on a 2-core machine: the
+controller tick is ~7x slower with them), and small statistics helpers.
+"""
+
+from dataclasses import dataclass, field
+import ctypes
+import math
+import time
+
+import numpy as np
+
+
+def limit_blas_threads(n: int = 1) -> list:
+    """Sets the thread count of every OpenBLAS loaded in this process (numpy's and
+    scipy's); returns the libraries changed. Safe when none is found."""
+    try:
+        import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS)
+    except ImportError:
+        pass
+    changed = []
+    try:
+        paths = set()
+        with open("/proc/self/maps") as f:
+            for line in f:
+                parts = line.split()
+                if len(parts) >= 6 and "openblas" in parts[-1].lower():
+                    paths.add(parts[-1])
+    except OSError:
+        return changed
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn(ctypes.c_int(n))
+                changed.append(path)
+                break
+    return changed
+
+
+def percentiles(values, ps=(50, 99)) -> list:
+    a = np.asarray(values, float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return [None for _ in ps]
+    return [float(np.percentile(a, p)) for p in ps]
+
+
+def summary_us(values) -> dict:
+    """median, p99, max and count of a list of durations in seconds, in microseconds."""
+    a = np.asarray(values, float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {"median_us": None, "p99_us": None, "max_us": None, "count": 0}
+    return {"median_us": float(np.median(a) * 1e6), "p99_us": float(np.percentile(a, 99) * 1e6),
+            "max_us": float(np.max(a) * 1e6), "count": int(a.size)}
+
+
+class ArrivalLog:
+    """Arrival times (time.perf_counter) of messages by sequence number, in a ring."""
+
+    def __init__(self, size: int = 1 << 14):
+        self._size = size
+        self._seq = np.full(size, -1, dtype=np.int64)
+        self._t = np.zeros(size)
+
+    def put(self, seq: int, t: float) -> None:
+        i = seq % self._size
+        self._seq[i] = seq
+        self._t[i] = t
+
+    def get(self, seq: int):
+        if seq < 0:
+            return None
+        i = seq % self._size
+        return float(self._t[i]) if self._seq[i] == seq else None
+
+
+@dataclass
+class LoopStats:
+    ticks: int = 0
+    slips: int = 0  # stalls longer than max_lag given up (wall schedule)
+    slipped_time: float = 0.0  # s of wall time given up
+    late_starts: int = 0  # ticks that started more than one tick late
+    deadline_ticks: int = 0  # status schedule: ticks that did not get their status
+    start_lateness: list = field(default_factory=list)  # s, per tick, after its due time
+    advance_time: list = field(default_factory=list)  # s, per tick (AdvanceTo's duration)
+    wall_start: float = 0.0
+    wall_end: float = 0.0
+    sim_start: float = 0.0
+    sim_end: float = 0.0
+    stopped_by: str = ""
+
+    @property
+    def realtime_rate(self):
+        wall = self.wall_end - self.wall_start
+        return (self.sim_end - self.sim_start) / wall if wall > 0 else None
+
+    def Summary(self) -> dict:
+        late = summary_us(self.start_lateness)
+        adv = summary_us(self.advance_time)
+        return {"ticks": self.ticks, "realtime_rate": self.realtime_rate,
+                "wall_time_s": self.wall_end - self.wall_start,
+                "sim_time_s": self.sim_end - self.sim_start,
+                "late_starts": self.late_starts, "slips": self.slips,
+                "slipped_time_s": self.slipped_time, "deadline_ticks": self.deadline_ticks,
+                "start_lateness_median_us": late["median_us"],
+                "start_lateness_p99_us": late["p99_us"],
+                "start_lateness_max_us": late["max_us"],
+                "tick_time_median_us": adv["median_us"], "tick_time_p99_us": adv["p99_us"],
+                "tick_time_max_us": adv["max_us"], "stopped_by": self.stopped_by}
+
+
+class WallSchedule:
+    """Tick j is due at wall0 + (t_j - t_start) / rate."""
+
+    def __init__(self, rate: float = 1.0, max_lag: float = 0.1):
+        self.rate = float(rate)
+        self.max_lag = float(max_lag)
+        self.wall0 = None
+        self.t_start = 0.0
+
+    def Start(self, t_start: float, t_first: float) -> None:
+        self.t_start = t_start
+        self.wall0 = time.perf_counter() - (t_first - t_start) / self.rate
+
+    def Due(self, j: int, t_j: float):
+        """(due wall time, True if the tick has what it waits for)."""
+        return self.wall0 + (t_j - self.t_start) / self.rate, False
+
+    def Late(self, lateness: float, stats: LoopStats) -> float:
+        if lateness > self.max_lag:
+            self.wall0 += lateness
+            stats.slips += 1
+            stats.slipped_time += lateness
+            return 0.0
+        return lateness
+
+
+class StatusSchedule:
+    """See the module docstring. Feed it every status's (utime, arrival) with OnStatus;
+    robot time = utime * 1e-6 - time_offset is the controller's time."""
+
+    def __init__(self, tick: float, rate: float = 1.0, grace: float = 0.005,
+                 time_offset: float = 0.0):
+        self.tick = float(tick)
+        self.rate = float(rate)
+        self.grace = float(grace)
+        self.time_offset = float(time_offset)
+        self.newest = None  # robot time of the newest status (controller clock)
+        self.arrival = None  # its arrival (perf_counter)
+        self.wall = WallSchedule(rate, max_lag=math.inf)
+
+    def OnStatus(self, utime: int, arrival: float) -> None:
+        t = utime * 1e-6 - self.time_offset
+        if self.newest is None or t > self.newest + 1e-9:
+            self.newest, self.arrival = t, arrival
+
+    def Start(self, t_start: float, t_first: float) -> None:
+        self.wall.Start(t_start, t_first)
+
+    def Due(self, j: int, t_j: float):
+        if self.newest is None:
+            return self.wall.Due(j, t_j)
+        needed = t_j - self.tick
+        if self.newest >= needed - 1e-9:
+            return self.arrival, True
+        return self.arrival + (needed - self.newest) / self.rate + self.grace, False
+
+    def Late(self, lateness: float, stats: LoopStats) -> float:
+        return lateness
+
+
+class PacedLoop:
+    """See the module docstring. on_tick(j, t_j, due, wall_begin, wall_end, status) is
+    called after every tick; return False from it to stop."""
+
+    def __init__(self, simulator, lcm, tick: float, *, schedule=None,
+                 publish_offset: float = 1e-6, on_tick=None, keep_samples: int = 200000):
+        if not tick > 0:
+            raise ValueError("tick must be > 0")
+        self.simulator = simulator
+        self.lcm = lcm
+        self.tick = float(tick)
+        self.schedule = schedule or WallSchedule()
+        self.offset = float(publish_offset)
+        self.on_tick = on_tick
+        self.keep = keep_samples
+        self.stop_requested = False
+        self.stats = LoopStats()
+
+    def Wait(self, j: int, t_j: float):
+        """Handles LCM until tick j is due; returns (due time, had what it waited for)."""
+        while True:
+            due, ready = self.schedule.Due(j, t_j)
+            remaining = due - time.perf_counter()
+            if ready or remaining <= 0:
+                return due, ready
+            if remaining > 0.0012:
+                self.lcm.HandleSubscriptions(max(1, int((remaining - 0.0002) * 1000)))
+            elif isinstance(self.schedule, StatusSchedule):
+                self.lcm.HandleSubscriptions(1)
+            else:
+                time.sleep(remaining)
+
+    def Run(self, t_end: float) -> LoopStats:
+        from pydrake.systems.analysis import SimulatorStatus
+        sim = self.simulator
+        s = self.stats
+        t_start = sim.get_context().get_time()
+        j = int(math.ceil((t_start - self.offset) / self.tick - 1e-9))
+        if j * self.tick + self.offset <= t_start + 1e-12:
+            j += 1
+        self.schedule.Start(t_start, j * self.tick)
+        s.wall_start = time.perf_counter()
+        s.sim_start = t_start
+        s.stopped_by = "duration"
+        status_schedule = isinstance(self.schedule, StatusSchedule)
+        while not self.stop_requested:
+            t_j = j * self.tick
+            if t_j > t_end + 1e-9:
+                break
+            due, ready = self.Wait(j, t_j)
+            begin = time.perf_counter()
+            lateness = self.schedule.Late(begin - due, s)
+            if status_schedule and not ready:
+                s.deadline_ticks += 1
+            if lateness > self.tick:
+                s.late_starts += 1
+            status = sim.AdvanceTo(t_j + self.offset)
+            end = time.perf_counter()
+            s.ticks += 1
+            if len(s.start_lateness) < self.keep:
+                s.start_lateness.append(lateness)
+                s.advance_time.append(end - begin)
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                s.stopped_by = "termination: " + status.message()
+                break
+            if self.on_tick is not None and self.on_tick(j, t_j, due, begin, end,
+                                                         status) is False:
+                s.stopped_by = "on_tick"
+                break
+            j += 1
+        if self.stop_requested:
+            s.stopped_by = "stop requested"
+        s.wall_end = time.perf_counter()
+        s.sim_end = sim.get_context().get_time()
+        return s
+
+
+def install_stop_handlers(loop: PacedLoop):
+    """SIGINT / SIGTERM end the loop at the next tick (the caller then stops safely)."""
+    import signal
+
+    def handler(signum, frame):
+        loop.stop_requested = True
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)

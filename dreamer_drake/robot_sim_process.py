@@ -1,0 +1,319 @@
+"""`dreamer-drake robot-sim --scenario FILE --lcm-url URL`: the simulated robot of a
+scenario (the same plant, rollers, wire, sensors, terrain and disturbances as
+`simulate`) behind the LCM channels, paced in real time: it subscribes to the command
+channel and publishes one status per sensor sample (1 kHz), like the real robot's
+motor server. Run `dreamer-drake controller` against it to rehearse a hardware run on
+one machine.
+
+Start-up: the physics waits (the robot held at its initial pose, the initial sample
+published every plant period) until the first valid MODE_RUN command arrives
+(--wait-timeout), then runs from t = 0 for --duration (default the scenario's).
+
+Its own watchdog (the motor server's): no valid command for --watchdog-ms (default
+50) -> joint damping on every motor for --damp-s (default 2) -> motors off (latched).
+Mode changes are printed and reported. It stops early if the robot falls (base tilt
+over 45 deg or a body other than the wheels on the ground), as `simulate` does.
+
+--metrics-json writes the scenario's metrics (scenario/metrics.py, from the true
+state; the hand errors need the controller's goals and are not computed here) and the
+link figures: round-trip latency (status published -> the command computed from it
+received), commands received / rejected / missed, the mode transitions, the loop's
+real-time rate and lateness.
+"""
+
+import json
+import math
+import sys
+import time
+
+from dreamer_drake.cli import UsageError
+
+
+def add_arguments(parser):
+    parser.add_argument("--scenario", required=True, metavar="FILE",
+                        help="scenario YAML (diagrams/*.yaml)")
+    parser.add_argument("--lcm-url", default=None, metavar="URL",
+                        help="LCM URL (default udpm://239.255.76.67:7667?ttl=0)")
+    parser.add_argument("--duration", type=float, help="simulated time (s), overrides the file")
+    parser.add_argument("--no-meshcat", action="store_true", help="run without Meshcat")
+    parser.add_argument("--metrics-json", metavar="PATH", help="write the metrics as JSON")
+    parser.add_argument("--log", metavar="PATH", help="write the logged signals (.npz)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario field, e.g. --set terrain.slope_deg=16")
+    parser.add_argument("--watchdog-ms", type=float, default=50.0,
+                        help="no valid command for this long -> damping (default 50)")
+    parser.add_argument("--damp-s", type=float, default=2.0,
+                        help="damping this long, then motors off (default 2)")
+    parser.add_argument("--wait-timeout", type=float, default=60.0,
+                        help="seconds to wait for the first command (0: forever; default 60)")
+    parser.add_argument("--realtime-rate", type=float, default=1.0,
+                        help="clock rate against the wall clock (default 1)")
+    parser.add_argument("--status-channel", default=None, help="default DREAMER_STATUS")
+    parser.add_argument("--command-channel", default=None, help="default DREAMER_COMMAND")
+    parser.add_argument("--quiet", action="store_true", help="no periodic status line")
+
+
+def _check(args):
+    from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.set:
+            scenario = apply_overrides(scenario, args.set)
+    except (ValueError, FileNotFoundError) as e:
+        raise UsageError(str(e)) from None
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        raise UsageError(f"--duration: must be > 0 s, got {args.duration}")
+    if not (args.watchdog_ms > 0 and math.isfinite(args.watchdog_ms)):
+        raise UsageError(f"--watchdog-ms: must be > 0, got {args.watchdog_ms}")
+    if not (args.damp_s >= 0 and math.isfinite(args.damp_s)):
+        raise UsageError(f"--damp-s: must be >= 0, got {args.damp_s}")
+    if not (args.wait_timeout >= 0):
+        raise UsageError(f"--wait-timeout: must be >= 0 s, got {args.wait_timeout}")
+    if not (0 < args.realtime_rate <= 10):
+        raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
+    return scenario
+
+
+def build(scenario, lcm, link_config, meshcat=None):
+    """(diagram, parts): SimulatedRobotLcm, disturbances, the metrics probe, logs."""
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+    from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from dreamer_drake.hardware.loopback import make_robot
+    from dreamer_drake.hardware.simulated_robot_lcm import SimulatedRobotLcm
+    from dreamer_drake.model import ControlModel
+    from dreamer_drake.scenario.disturbances import Disturbances
+    from dreamer_drake.scenario.metrics_probe import MetricsProbe
+    scenario.Validate()
+    b = DiagramBuilder()
+    sim_robot = make_robot(scenario)
+    robot = b.AddNamedSystem("robot", SimulatedRobotLcm(sim_robot, lcm, link_config))
+    model = ControlModel()
+    disturbances = b.AddNamedSystem("disturbances", Disturbances(sim_robot.sim,
+                                                                 scenario.disturbances))
+    b.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
+    b.Connect(disturbances.GetOutputPort("spatial_forces"),
+              robot.GetInputPort("external_forces"))
+    probe = b.AddNamedSystem("metrics_probe", MetricsProbe(model))
+    b.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
+    b.Connect(robot.GetOutputPort("true_terrain_normals"),
+              probe.GetInputPort("true_terrain_normals"))
+    b.ExportInput(probe.GetInputPort("skill"), "skill")
+    b.ExportInput(probe.GetInputPort("task_status"), "task_status")
+    signal_log = LogVectorOutput(probe.get_output_port(), b, scenario.log_period)
+    torque_log = LogVectorOutput(robot.GetOutputPort("applied_torques"), b, scenario.log_period)
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(b, robot.GetOutputPort("query_object"), meshcat,
+                                       MeshcatVisualizerParams(role=Role.kIllustration))
+        ContactVisualizer.AddToBuilder(b, robot.GetOutputPort("contact_results"), meshcat,
+                                       ContactVisualizerParams(newtons_per_meter=400))
+    diagram = b.Build()
+    diagram.set_name("robot_sim_process")
+    return diagram, dict(robot_lcm=robot, robot=sim_robot, probe=probe, model=model,
+                         disturbances=disturbances, signal_log=signal_log,
+                         torque_log=torque_log)
+
+
+class _Watch:
+    """Status publish times, command arrivals (round-trip latency), mode reports."""
+
+    def __init__(self, robot_lcm, context, quiet=False, print_every=1.0):
+        from dreamer_drake.hardware.realtime import ArrivalLog
+        self.robot_lcm = robot_lcm
+        self.context = context
+        self.published = ArrivalLog()
+        self.roundtrip = []
+        self.window = []
+        self.latest_command = None
+        self.counting = False
+        self.quiet = quiet
+        self.print_every = print_every
+        self._next_print = time.perf_counter() + print_every
+        self._transitions_seen = 0
+
+    def OnCommand(self, data: bytes) -> None:
+        try:
+            from dreamer_drake.hardware.messages import peek_command
+            now = time.perf_counter()
+            self.latest_command = data
+            if self.counting:
+                _, _, status_seq = peek_command(data)
+                sent = self.published.get(status_seq)
+                if sent is not None:
+                    self.roundtrip.append(now - sent)
+                    self.window.append(now - sent)
+        except Exception:  # never raise into LCM's C callback
+            pass
+
+    def OnTick(self, j, t, target, begin, end, status):
+        r = self.robot_lcm
+        enc_ctx = r.encoder.GetMyContextFromRoot(self.context)
+        self.published.put(r.encoder.SequenceAt(enc_ctx, t + r.config.publish_offset), end)
+        link = r.GetLinkStatus(self.context)
+        if len(link.transitions) > self._transitions_seen:
+            for tr in link.transitions[self._transitions_seen:]:
+                print(f"[robot-sim] t = {tr[0]:8.3f} s  motors {tr[1]} -> {tr[2]}  ({tr[3]})",
+                      file=sys.stderr, flush=True)
+            self._transitions_seen = len(link.transitions)
+        if not self.quiet and end >= self._next_print:
+            self._next_print = end + self.print_every
+            from dreamer_drake.hardware.realtime import percentiles
+            med, p99 = percentiles(self.window)
+            self.window = []
+            lat = "-" if med is None else f"{med * 1e6:.0f}/{p99 * 1e6:.0f} us"
+            print(f"[robot-sim] t = {t:8.3f} s  motors {link.mode:13s} commands {link.valid} "
+                  f"rejected {link.rejected_total} missed {link.missed}  round trip med/p99 "
+                  f"{lat}", file=sys.stderr, flush=True)
+        return True
+
+
+def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url):
+    """Publishes the initial sample every plant period until a valid MODE_RUN command
+    arrives; returns the number of statuses published (None on timeout)."""
+    from dreamer_drake.hardware.lcmtypes import MODE_RUN, dreamer_command_t
+    from dreamer_drake.hardware.messages import MessageError, decode_command
+    c = robot_lcm.config
+    print(f"[robot-sim] waiting for commands on {c.command_channel} at {url} (publishing "
+          f"{c.status_channel}) ...", file=sys.stderr, flush=True)
+    deadline = None if timeout == 0 else time.perf_counter() + timeout
+    period = robot_lcm.sample_period
+    seq = 0
+    next_pub = time.perf_counter()
+    while True:
+        now = time.perf_counter()
+        if now >= next_pub:
+            seq += 1
+            robot_lcm.PublishStatusNow(context, seq)
+            next_pub = max(next_pub + period, now)
+        lcm.HandleSubscriptions(max(1, int(1000 * (next_pub - time.perf_counter()))))
+        if watch.latest_command is not None:
+            try:
+                msg = dreamer_command_t.decode(watch.latest_command)
+                mode, _ = decode_command(msg)
+                if mode == MODE_RUN:
+                    return seq
+            except (MessageError, ValueError):
+                pass
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
+
+
+def main(args) -> int:
+    scenario = _check(args)
+    from pydrake.common.value import AbstractValue
+    from pydrake.lcm import DrakeLcm
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import EventStatus
+
+    from dreamer_drake.controller.skill import Skill
+    from dreamer_drake.controller.whole_body_control import ControlStatus
+    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+    from dreamer_drake.hardware.loopback import set_standing
+    from dreamer_drake.hardware.realtime import (
+        PacedLoop, WallSchedule, install_stop_handlers, limit_blas_threads, summary_us)
+    from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig
+    from dreamer_drake.scenario.metrics import compute_metrics
+    from dreamer_drake.scenario.metrics_probe import SIGNAL
+    from dreamer_drake.scenario.run import FALL_TILT_DEG, GroundTouchDetector
+    limit_blas_threads(1)
+    url = args.lcm_url or DEFAULT_LCM_URL
+    link_config = RobotLinkConfig(watchdog_timeout=args.watchdog_ms / 1e3,
+                                  damp_duration=args.damp_s)
+    if args.status_channel:
+        link_config.status_channel = args.status_channel
+    if args.command_channel:
+        link_config.command_channel = args.command_channel
+    try:
+        link_config.Validate()
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    lcm = DrakeLcm(url)
+    meshcat = None
+    if not args.no_meshcat:
+        from pydrake.geometry import Meshcat
+        meshcat = Meshcat()
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+    diagram, parts = build(scenario, lcm, link_config, meshcat)
+    robot_lcm, probe = parts["robot_lcm"], parts["probe"]
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("skill").FixValue(context, AbstractValue.Make(Skill("none")))
+    diagram.GetInputPort("task_status").FixValue(context, AbstractValue.Make(ControlStatus()))
+    set_standing(parts["robot"], context, scenario)
+    simulator = Simulator(diagram, context)
+    fell = {"value": False, "t": None}
+    probe_ctx = probe.GetMyContextFromRoot(context)
+    touches = GroundTouchDetector(parts["robot"])
+    if scenario.stop_on_fall:
+        next_check = [0.0]
+
+        def monitor(root_context):
+            if root_context.get_time() < next_check[0]:
+                return EventStatus.Succeeded()
+            next_check[0] = root_context.get_time() + 0.01
+            y = probe.get_output_port().Eval(probe_ctx)
+            if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
+                fell["value"], fell["t"] = True, root_context.get_time()
+                return EventStatus.ReachedTermination(diagram, "the robot fell")
+            return EventStatus.Succeeded()
+        simulator.set_monitor(monitor)
+    watch = _Watch(robot_lcm, context, quiet=args.quiet)
+    lcm.Subscribe(link_config.command_channel, watch.OnCommand)
+    simulator.Initialize()
+    frozen = _wait_first_command(robot_lcm, context, watch, lcm, args.wait_timeout, url)
+    if frozen is None:
+        print(f"[robot-sim] no valid MODE_RUN command on {link_config.command_channel} at "
+              f"{url} within {args.wait_timeout:g} s", file=sys.stderr)
+        return 3
+    robot_lcm.SetSequenceOffset(context, frozen)
+    robot_lcm.ReceiveNow(context)
+    watch.counting = True
+    print(f"[robot-sim] first command: running {scenario.name or args.scenario} "
+          f"(watchdog {args.watchdog_ms:g} ms, damping {args.damp_s:g} s then off)",
+          file=sys.stderr, flush=True)
+    T = scenario.duration if args.duration is None else args.duration
+    loop = PacedLoop(simulator, lcm, robot_lcm.plant_period,
+                     schedule=WallSchedule(rate=args.realtime_rate),
+                     publish_offset=link_config.publish_offset, on_tick=watch.OnTick)
+    install_stop_handlers(loop)
+    stats = loop.Run(T)
+    wall = stats.wall_end - stats.wall_start
+    log = parts["signal_log"].FindLog(context)
+    tlog = parts["torque_log"].FindLog(context)
+    metrics = compute_metrics(scenario, parts["robot"].sim.terrain, log.sample_times(),
+                              log.data(), tlog.data(), sim_time=context.get_time(),
+                              wall_time=wall, fell=fell["value"], fell_time=fell["t"],
+                              torque_limits=parts["model"].indices.effort_limits)
+    link = robot_lcm.GetLinkStatus(context)
+    rt = summary_us(watch.roundtrip)
+    metrics.update({
+        "roundtrip_latency_median_us": rt["median_us"], "roundtrip_latency_p99_us": rt["p99_us"],
+        "roundtrip_latency_max_us": rt["max_us"], "roundtrip_latency_count": rt["count"],
+        "statuses_published": robot_lcm.encoder.SequenceAt(
+            robot_lcm.encoder.GetMyContextFromRoot(context), context.get_time()),
+        "statuses_before_start": frozen,
+        "commands_received": link.received, "commands_valid": link.valid,
+        "commands_rejected": link.rejected_total, "commands_rejected_by_reason": dict(link.rejected),
+        "commands_missed": link.missed, "watchdog_trips": link.watchdog_trips,
+        "motor_mode": link.mode, "mode_transitions": [list(tr) for tr in link.transitions],
+        "last_valid_command_time_s": None if math.isnan(link.last_valid_time)
+        else link.last_valid_time,
+        "watchdog_timeout_s": link_config.watchdog_timeout,
+        "damp_duration_s": link_config.damp_duration,
+        "plant_period_s": robot_lcm.plant_period, "lcm_url": url,
+    })
+    metrics.update({f"loop_{k}": v for k, v in stats.Summary().items()})
+    if metrics["fell"]:
+        print(f"[robot-sim] The robot FELL at t = {metrics['fell_time_s']:.2f} s; the run "
+              "stopped there.", file=sys.stderr)
+    print(json.dumps(metrics, indent=2))
+    if args.metrics_json:
+        with open(args.metrics_json, "w") as f:
+            json.dump(metrics, f, indent=2)
+    if args.log:
+        import numpy as np
+        from dreamer_drake.scenario.metrics_probe import SIGNALS
+        np.savez(args.log, t=log.sample_times(), torques=tlog.data(),
+                 **{name: log.data()[k] for k, name in enumerate(SIGNALS)})
+    return 0
