@@ -95,6 +95,29 @@ def two_arm_urdf_text() -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+def plant_realtime_factor(roller_count: int, sim_seconds: float = 1.0) -> float:
+    """Real-time factor of the simulated plant alone: the robot standing on flat
+    ground with zero motor torques (it sags onto its joint limits), SAP at 1 ms."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from dreamer_drake.model.omni_rollers import OmniRollerConfig
+    from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
+    from dreamer_drake.robot.simulated_robot import SimulatedRobot
+    builder = DiagramBuilder()
+    robot = builder.AddSystem(SimulatedRobot(SimulatedPlantConfig(
+        rollers=OmniRollerConfig(count=roller_count))))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    robot_ctx = robot.GetMyMutableContextFromRoot(context)
+    robot.GetInputPort("motor_torques").FixValue(robot_ctx, np.zeros(12))
+    robot.SetStanding(robot_ctx)
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(sim_seconds)
+    return sim_seconds / (time.perf_counter() - t0)
+
+
 def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dict:
     ticks = 300 if quick else ticks
     model = ControlModel()
@@ -128,6 +151,13 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
     result["scaling_dofs"] = {"19": {"median_us": result["controller_tick_median_us"]},
                               str(model26.nv): {"median_us": float(np.median(us26)),
                                                 "p99_us": float(np.percentile(us26, 99))}}
+    result["plant_realtime_factor_by_roller_count"] = {
+        str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (12, 18, 24)}
+    try:
+        from dreamer_drake.estimator.benchmark import benchmark_estimator
+        result.update(benchmark_estimator(ticks=300 if quick else 2000))
+    except ImportError as e:  # the estimator package is part of the install
+        result["estimator_error"] = str(e)
     _print(result)
     if json_path:
         with open(json_path, "w") as f:
@@ -154,3 +184,9 @@ def _print(r):
         print(f"  {n:5s} {row['median_us']:9.0f} {row['p99_us']:7.0f}")
     for n, row in r["scaling_dofs"].items():
         print(f"  {n} DoF: median {row['median_us']:.0f} us")
+    for n, rtf in r["plant_realtime_factor_by_roller_count"].items():
+        print(f"simulated plant, {n} rollers per wheel, zero torques: real-time x{rtf:.2f}")
+    for key in ("estimator_tick_median_us", "estimator_tick_p99_us",
+                "odometry_position_error_pct", "odometry_heading_error_deg"):
+        if key in r:
+            print(f"{key}: {r[key]:.3g}")

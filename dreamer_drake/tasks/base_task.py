@@ -15,7 +15,7 @@ class BaseTask(Task):
     dim = 3
     default_svd_threshold = 1e-5
 
-    def __init__(self, name="base", *, goal=(0.0, 0.0, 0.0), compliant: bool = True,
+    def __init__(self, name="base", *, goal=(0.0, 0.0, 0.0), compliant: bool = False,
                  **kwargs):
         # compliant: the level compensates gravity and drift in the base's directions
         # but not the torques of the levels above, so the reaction of the upper body
