@@ -170,6 +170,9 @@ class WholeBodyControl:
         phi, UNbar = dyn.phi_star, dyn.UNbar
         N_star = np.eye(self._nu)
         tau = np.zeros(self._nu)
+        # The part of tau that only cancels drift (every level's tau_k at u_k = 0):
+        # what a compliant level compensates of the levels above.
+        tau_bias = np.zeros(self._nu)
         result = ControlResult(tau, ControlStatus(t=t), dyn)
         for level in skill.levels:
             kins = [task.Kinematics(tick) for task in level.tasks]
@@ -191,12 +194,16 @@ class WholeBodyControl:
             Uk = Uw[:, keep]
             Lambda = (Uk / s[keep]) @ Uk.T
             posture = (len(level.tasks) == 1 and isinstance(level.tasks[0], PostureTask))
-            # What the task gets at zero level torque (drift + the levels above); a
-            # compliant level compensates the drift only.
+            # What the task gets at zero level torque (drift + the levels above). A
+            # compliant level compensates the drift and the levels above's drift
+            # compensation, but not their feedback: the reaction of the upper body's
+            # feedback (a person pulling the hand against its task) moves it.
+            bias_correction = a + G @ (phi @ tau_bias)
             if all(t.compensates_higher_levels for t in level.tasks):
                 correction = a + G @ (phi @ tau)
             else:
-                correction = a
+                correction = bias_correction
+            tau_bias = tau_bias - J_star.T @ (Lambda @ bias_correction)
             if posture:
                 u, e, tau_k = self._PostureTorque(level.tasks[0], kins[0], tick, skill,
                                                   memory, Uw[:, s > level.tasks[0].svd_threshold],

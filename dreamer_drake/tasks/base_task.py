@@ -15,13 +15,13 @@ class BaseTask(Task):
     dim = 3
     default_svd_threshold = 1e-5
 
-    def __init__(self, name="base", *, goal=(0.0, 0.0, 0.0), compliant: bool = False,
+    def __init__(self, name="base", *, goal=(0.0, 0.0, 0.0), compliant: bool = True,
                  **kwargs):
-        # compliant: the level compensates gravity and drift in the base's directions
-        # but not the torques of the levels above, so the reaction of the upper body
-        # (a person pulling the hand, through the stiff hand task) moves the base
-        # instead of being held by the wheels. Priorities are unchanged: the level's
-        # torque still lies in the null space of the levels above.
+        # compliant: the level compensates gravity, drift and the levels above's
+        # compensation of them in the base's directions, but not the levels above's
+        # feedback torques, so their reaction (a person pulling the hand against the
+        # hand task) moves the base instead of the wheels holding it. Priorities are
+        # unchanged: the level's torque still lies in the null space of those above.
         self.compensates_higher_levels = not compliant
         self._J = None
         super().__init__(name, goal=goal, **kwargs)
