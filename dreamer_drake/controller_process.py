@@ -92,15 +92,17 @@ def build(scenario, lcm, hw_config, meshcat=None):
     from pydrake.systems.framework import DiagramBuilder
 
     from dreamer_drake.hardware.hardware_interface import HardwareInterface
-    from dreamer_drake.hardware.loopback import make_controller
+    from dreamer_drake.hardware.loopback import make_controller, terrain_map_for
     from dreamer_drake.model import ControlModel
     from dreamer_drake.scenario.run import make_skills
     from dreamer_drake.skills.operator_events import OperatorEventSource
     b = DiagramBuilder()
     model = ControlModel()
     skills = make_skills(scenario)
-    controller = b.AddNamedSystem("controller_system", make_controller(scenario, model, skills))
-    hw = b.AddNamedSystem("hardware_interface", HardwareInterface(lcm, hw_config))
+    controller = b.AddNamedSystem("controller_system", make_controller(
+        scenario, model, skills, terrain_map_for(scenario)))
+    hw = b.AddNamedSystem("hardware_interface", HardwareInterface(lcm, hw_config,
+                                                                  pump_lcm=False))
     b.Connect(hw.GetOutputPort("sensor_bundle"), controller.GetInputPort("sensor_bundle"))
     b.Connect(controller.GetOutputPort("motor_torques"), hw.GetInputPort("motor_torques"))
     events = b.AddNamedSystem("operator_events", OperatorEventSource(

@@ -89,7 +89,8 @@ def build(scenario, lcm, link_config, meshcat=None):
     scenario.Validate()
     b = DiagramBuilder()
     sim_robot = make_robot(scenario)
-    robot = b.AddNamedSystem("robot", SimulatedRobotLcm(sim_robot, lcm, link_config))
+    robot = b.AddNamedSystem("robot", SimulatedRobotLcm(sim_robot, lcm, link_config,
+                                                        pump_lcm=False))
     model = ControlModel()
     disturbances = b.AddNamedSystem("disturbances", Disturbances(sim_robot.sim,
                                                                  scenario.disturbances))

@@ -11,7 +11,11 @@ Inside (a Diagram of pydrake.systems.lcm systems and two small LeafSystems):
 
   LcmInterfaceSystem(lcm)   pumps received messages into the subscribers at every
                             simulator step (the first subsystem, so that it drains the
-                            LCM queue before any subscriber checks for news)
+                            LCM queue before any subscriber checks for news); left out
+                            with pump_lcm=False, when the caller pumps (the real-time
+                            loop does, between ticks: on Drake 1.58 a Python handler
+                            of DrakeLcm.Subscribe called from inside
+                            Simulator.AdvanceTo crashes the process)
   LcmSubscriberSystem       status channel -> the newest dreamer_status_t
   StatusDecoder             status -> sensor bundle, checks, counters, watchdog
   CommandEncoder            motor torques + link status -> dreamer_command_t
@@ -271,7 +275,8 @@ class HardwareInterface(Diagram):
     """See the module docstring. lcm: a DrakeLcm (share one between the two ends for
     memq://) or an LCM URL."""
 
-    def __init__(self, lcm=None, config: HardwareInterfaceConfig | None = None):
+    def __init__(self, lcm=None, config: HardwareInterfaceConfig | None = None,
+                 pump_lcm: bool = True):
         super().__init__()
         self.config = config or HardwareInterfaceConfig()
         self.config.Validate()
@@ -280,7 +285,9 @@ class HardwareInterface(Diagram):
         self.lcm = lcm
         c = self.config
         b = DiagramBuilder()
-        self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+        self.lcm_interface = None
+        if pump_lcm:
+            self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
         self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(
             channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
             use_cpp_serializer=False))

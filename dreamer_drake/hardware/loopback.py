@@ -39,26 +39,43 @@ from dreamer_drake.scenario.metrics_probe import SIGNAL, MetricsProbe
 from dreamer_drake.scenario.run import FALL_TILT_DEG, GroundTouchDetector, make_skills
 from dreamer_drake.skills.operator_events import OperatorEventSource
 
+# make_robot and make_controller repeat scenario/run.py's build() (which does not
+# expose them); tests/test_lcm_loopback.py fails when the two drift apart (the loop
+# must reproduce run.py's trajectory to the bit).
 def make_robot(scenario) -> SimulatedRobot:
     """The scenario's simulated robot, as scenario/run.py builds it."""
     return SimulatedRobot(SimulatedPlantConfig(plant=scenario.plant, rollers=scenario.rollers,
-                                               terrain=scenario.terrain))
+                                               terrain=scenario.terrain),
+                          sensor_config=scenario.sensors)
 
 
-def make_controller(scenario, model, skills) -> ControllerSystem:
+def terrain_map_for(scenario, terrain=None):
+    """The estimator's terrain map as run.py gives it (None: base plane); terrain: the
+    simulated robot's (robot.sim.terrain), else one is made from the scenario (the
+    controller process has no simulated robot: the map is the scenario's terrain)."""
+    if not scenario.estimator_terrain_map or scenario.terrain.kind == "tilt":
+        return None
+    if terrain is None:
+        from dreamer_drake.model.terrain import Terrain
+        terrain = Terrain(scenario.terrain)
+    return terrain
+
+
+def make_controller(scenario, model, skills, terrain_map=None) -> ControllerSystem:
     """The scenario's controller system, as scenario/run.py builds it."""
     pose = scenario.initial_pose
     return ControllerSystem(
         model, skills, initial_skill=scenario.initial_skill,
         period=scenario.controller_period, safety=scenario.safety,
-        state_source=scenario.state_source,
+        state_source=scenario.state_source, estimator_config=scenario.estimator,
+        terrain_map=terrain_map,
         upper_body_enabled=scenario.upper_body_enabled, base_enabled=scenario.base_enabled,
         initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg)))
 
 
 def hardware_config_for(scenario, **overrides) -> HardwareInterfaceConfig:
-    from dreamer_drake.estimator import EstimatorConfig
-    cfg = HardwareInterfaceConfig(status_period=EstimatorConfig().period,
+    """The decoder ticks with the estimator, the commands go out with the controller."""
+    cfg = HardwareInterfaceConfig(status_period=scenario.estimator.period,
                                   command_period=scenario.controller_period)
     for k, v in overrides.items():
         setattr(cfg, k, v)
@@ -84,7 +101,8 @@ def build_loopback(scenario, lcm=None, hw_config=None, link_config=None):
     sim_robot = make_robot(scenario)
     model = ControlModel()
     skills = make_skills(scenario)
-    controller = b.AddNamedSystem("controller_system", make_controller(scenario, model, skills))
+    controller = b.AddNamedSystem("controller_system", make_controller(
+        scenario, model, skills, terrain_map_for(scenario, sim_robot.sim.terrain)))
     lcm = lcm or DrakeLcm("memq://")
     robot = b.AddNamedSystem("robot", SimulatedRobotLcm(sim_robot, lcm, link_config))
     hw = b.AddNamedSystem("hardware_interface", HardwareInterface(

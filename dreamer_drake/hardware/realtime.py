@@ -1,7 +1,8 @@
 """The real-time loop of the two processes, and what it measures.
 
 PacedLoop advances a Simulator tick by tick, t_j = j * tick: it waits until the
-tick's wall-clock time, handling LCM messages as they arrive while it waits
+tick's wall-clock time, handling LCM messages as they arrive while it waits (it is
+the only pump: the diagrams are built with pump_lcm=False)
 (DrakeLcm.HandleSubscriptions returns as soon as one is handled, so arrival times are
 taken when a message arrives, not at the next tick), then calls
 AdvanceTo(t_j + publish_offset): the subscribers store the newest messages, the tick's
@@ -222,7 +223,9 @@ class PacedLoop:
         self.stats = LoopStats()
 
     def Wait(self, j: int, t_j: float):
-        """Handles LCM until tick j is due; returns (due time, had what it waited for)."""
+        """Handles LCM until tick j is due (at least once: what came during the last
+        tick); returns (due time, had what it waited for)."""
+        self.lcm.HandleSubscriptions(0)
         while True:
             due, ready = self.schedule.Due(j, t_j)
             remaining = due - time.perf_counter()

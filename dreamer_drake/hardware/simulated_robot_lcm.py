@@ -10,7 +10,7 @@ and publishes one status message per sensor sample (the plant rate).
   out  status                 AbstractValue[dreamer_status_t], the message published
 
 Inside: LcmInterfaceSystem(lcm) (first, it pumps the LCM queue at every simulator
-step), LcmSubscriberSystem(command channel), CommandDecoder (checks, modes, the
+step; left out with pump_lcm=False, see HardwareInterface), LcmSubscriberSystem(command channel), CommandDecoder (checks, modes, the
 watchdog; its torques go to SimulatedRobot's motor_torques input), the SimulatedRobot,
 StatusEncoder (sensor bundle -> dreamer_status_t) and LcmPublisherSystem (status
 channel, every sensor sample period, publish_offset after the sample).
@@ -253,7 +253,8 @@ class SimulatedRobotLcm(Diagram):
     """See the module docstring. robot: a SimulatedRobot (not yet in a builder);
     lcm: a DrakeLcm or an LCM URL."""
 
-    def __init__(self, robot, lcm=None, config: RobotLinkConfig | None = None):
+    def __init__(self, robot, lcm=None, config: RobotLinkConfig | None = None,
+                 pump_lcm: bool = True):
         super().__init__()
         from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
         self.config = config or RobotLinkConfig()
@@ -267,7 +268,9 @@ class SimulatedRobotLcm(Diagram):
         if not (0 < c.publish_offset < min(plant_period, sample_period)):
             raise ValueError("robot_link.publish_offset: must be in (0, plant period)")
         b = DiagramBuilder()
-        self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
+        self.lcm_interface = None
+        if pump_lcm:
+            self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
         self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(
             channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
             use_cpp_serializer=False))

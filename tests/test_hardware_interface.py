@@ -1,0 +1,292 @@
+"""The two ends of the link alone, over memq:// in this process, driven message by
+message: HardwareInterface (status decoding, rejections, last good data, watchdog,
+commands never NaN) and the robot side's motor server (modes, watchdog: damp within
+watchdog_timeout + one plant period, then off; rejected commands not applied)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
+
+from dreamer_drake.hardware.hardware_interface import HardwareInterface, HardwareInterfaceConfig
+from dreamer_drake.hardware.lcmtypes import (
+    MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
+from dreamer_drake.hardware.messages import command_from_torques, status_from_bundle
+from dreamer_drake.hardware.simulated_robot_lcm import CommandDecoder, RobotLinkConfig
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
+from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
+
+DT = 1e-3
+EPS = 1e-6
+N_ACT = len(ACTUATED_JOINTS)
+
+
+class ControllerSide:
+    """HardwareInterface alone; statuses published by hand, commands collected."""
+
+    def __init__(self, **config):
+        self.lcm = DrakeLcm("memq://")
+        self.config = HardwareInterfaceConfig(**config)
+        b = DiagramBuilder()
+        # The test pumps LCM itself, between steps (a Python handler called from inside
+        # AdvanceTo crashes Drake 1.58).
+        self.hw = b.AddSystem(HardwareInterface(self.lcm, self.config, pump_lcm=False))
+        self.diagram = b.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.tau = np.arange(N_ACT, dtype=float)
+        self.hw_ctx = self.hw.GetMyMutableContextFromRoot(self.context)
+        self.hw.GetInputPort("motor_torques").FixValue(self.hw_ctx, self.tau)
+        self.commands = []
+        self.lcm.Subscribe(self.config.command_channel,
+                           lambda data: self.commands.append(dreamer_command_t.decode(data)))
+        self.sim = Simulator(self.diagram, self.context)
+        self.sim.Initialize()
+        self.sim.AdvanceTo(EPS)  # past the tick at 0 (it cannot see messages sent now)
+        self.seq = 0
+
+    def publish(self, x, seq=None, edit=None):
+        self.seq = self.seq + 1 if seq is None else seq
+        msg = status_from_bundle(x, utime=self.seq * 1000, sequence=self.seq)
+        if edit is not None:
+            edit(msg)
+        self.lcm.Publish(self.config.status_channel, msg.encode())
+        self.lcm.HandleSubscriptions(0)
+
+    def step(self):
+        """To just after the next tick (the status published before it is used), and
+        the tick's command handed to self.commands."""
+        t = self.context.get_time()
+        k = math.floor((t - EPS) / DT + 1e-9) + 1
+        self.sim.AdvanceTo(k * DT + EPS)
+        self.lcm.HandleSubscriptions(0)
+
+    def bundle(self):
+        return self.hw.GetOutputPort("sensor_bundle").Eval(self.hw_ctx).copy()
+
+    def link(self):
+        return self.hw.GetLinkStatus(self.context)
+
+    def set_torques(self, tau):
+        self.hw.GetInputPort("motor_torques").FixValue(self.hw_ctx, np.asarray(tau, float))
+
+
+def good(k):
+    x = np.full(SENSOR_BUNDLE_SIZE, float(k))
+    x[-2:] = 1.0
+    return x
+
+
+def test_status_decoding_rejections_and_last_good():
+    c = ControllerSide()
+    c.publish(good(1))
+    c.step()
+    np.testing.assert_array_equal(c.bundle(), good(1))
+    assert c.link().state == "ok"
+
+    def nan(msg):
+        msg.position[3] = math.nan
+
+    def missing(msg):
+        msg.num_joints -= 1
+        msg.joint_names = msg.joint_names[1:]
+        msg.position = msg.position[1:]
+        msg.velocity = msg.velocity[1:]
+    c.publish(good(2), edit=nan)
+    c.step()
+    np.testing.assert_array_equal(c.bundle(), good(1))  # last good kept
+    c.publish(good(3), edit=missing)
+    c.step()
+    np.testing.assert_array_equal(c.bundle(), good(1))
+    link = c.link()
+    assert link.rejected == {"nonfinite": 1, "missing_name": 1}
+    assert link.rejected_total == 2 and link.valid == 1 and link.received == 3
+    assert "position[3]" in link.last_reject or "joint" in link.last_reject
+    c.publish(good(4))
+    c.step()
+    np.testing.assert_array_equal(c.bundle(), good(4))
+    c.publish(good(7), seq=7)  # 5 and 6 lost
+    c.step()
+    link = c.link()
+    assert link.missed == 2 and link.valid == 3 and link.last_valid_sequence == 7
+    assert link.state == "ok" and link.watchdog_trips == 0
+    # A repeated message is not new: not counted again.
+    c.step()
+    assert c.link().received == link.received
+    # Commands: RUN with the torques, and the status they were computed from.
+    ran = [m for m in c.commands if m.utime > 0]  # at t = 0 no status had come yet
+    assert ran and all(m.mode == MODE_RUN for m in ran)
+    assert c.commands[0].mode == MODE_DAMP
+    np.testing.assert_array_equal(c.commands[-1].torque, c.tau)
+    assert c.commands[-1].status_sequence == 7  # the one delivered a tick before
+
+
+def test_nonfinite_torques_are_never_sent():
+    c = ControllerSide()
+    for _ in range(3):
+        c.publish(good(1))
+        c.step()
+    bad = np.zeros(N_ACT)
+    bad[5] = math.nan
+    c.set_torques(bad)
+    c.publish(good(1))
+    c.step()
+    last = c.commands[-1]
+    assert last.mode == MODE_DAMP and np.all(np.isfinite(last.torque))
+    assert np.all(np.asarray(last.torque) == 0.0)
+    assert all(np.all(np.isfinite(m.torque)) for m in c.commands)
+
+
+def test_watchdog_trips_and_recovers():
+    c = ControllerSide(watchdog_timeout=0.020)
+    for _ in range(30):
+        c.publish(good(1))
+        c.step()
+    t_last = c.link().last_valid_time
+    n_before = len(c.commands)
+    for _ in range(40):  # no status for 40 ms
+        c.step()
+    link = c.link()
+    assert link.state == "stale" and link.watchdog_trips == 1
+    delay = link.trip_times[0] - t_last
+    assert 0.020 < delay <= 0.020 + DT + 1e-9, delay
+    trip_us = round(link.trip_times[0] * 1e6)
+    after = [m for m in c.commands[n_before:] if m.utime >= trip_us]
+    before = [m for m in c.commands[n_before:] if m.utime < trip_us]
+    assert after and all(m.mode == MODE_DAMP and not any(m.torque) for m in after)
+    assert before and all(m.mode == MODE_RUN for m in before)
+    for _ in range(3):
+        c.publish(good(2))
+        c.step()
+    link = c.link()
+    assert link.state == "ok" and len(link.recover_times) == 1
+    assert c.commands[-1].mode == MODE_RUN
+
+
+def test_waiting_for_first_status_sends_damp():
+    c = ControllerSide()
+    for _ in range(5):
+        c.step()
+    assert c.link().state == "waiting" and c.link().watchdog_trips == 0
+    assert c.commands and all(m.mode == MODE_DAMP for m in c.commands)
+
+
+class RobotSide:
+    """The motor server (CommandDecoder) alone; commands published by hand."""
+
+    def __init__(self, **config):
+        self.lcm = DrakeLcm("memq://")
+        self.config = RobotLinkConfig(**config)
+        b = DiagramBuilder()
+        b.AddSystem(LcmInterfaceSystem(self.lcm))
+        sub = b.AddSystem(LcmSubscriberSystem.Make(self.config.command_channel,
+                                                   dreamer_command_t, self.lcm))
+        self.dec = b.AddSystem(CommandDecoder(DT, self.config))
+        b.Connect(sub.get_output_port(), self.dec.GetInputPort("command"))
+        self.diagram = b.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.ctx = self.dec.GetMyMutableContextFromRoot(self.context)
+        self.v = np.linspace(1.0, 2.0, N_ACT)
+        self.dec.GetInputPort("joint_velocities").FixValue(self.ctx, self.v)
+        self.sim = Simulator(self.diagram, self.context)
+        self.sim.Initialize()
+        self.sim.AdvanceTo(EPS)
+        self.seq = 0
+
+    def command(self, mode=MODE_RUN, tau=None, edit=None):
+        self.seq += 1
+        tau = np.full(N_ACT, 3.0) if tau is None else tau
+        msg = command_from_torques(tau, utime=0, sequence=self.seq, status_sequence=-1,
+                                   mode=mode)
+        if edit is not None:
+            edit(msg)
+        self.lcm.Publish(self.config.command_channel, msg.encode())
+
+    def step(self, n=1):
+        for _ in range(n):
+            t = self.context.get_time()
+            k = math.floor((t - EPS) / DT + 1e-9) + 1
+            self.sim.AdvanceTo(k * DT + EPS)
+
+    def torques(self):
+        return self.dec.GetOutputPort("motor_torques").Eval(self.ctx).copy()
+
+    def link(self):
+        return self.dec.GetOutputPort("robot_link_status").Eval(self.ctx)
+
+
+def test_motor_server_modes():
+    r = RobotSide()
+    r.step()
+    assert r.link().mode == "waiting"
+    np.testing.assert_array_equal(r.torques(), 0.0)
+    r.command(MODE_RUN, np.full(N_ACT, 2.0))
+    r.step()
+    np.testing.assert_array_equal(r.torques(), 2.0)
+    r.step(3)  # held between commands
+    np.testing.assert_array_equal(r.torques(), 2.0)
+    assert r.link().mode == "run"
+
+    def nan(msg):
+        msg.torque[0] = math.nan
+    r.command(MODE_RUN, edit=nan)
+    r.step()
+    np.testing.assert_array_equal(r.torques(), 2.0)  # rejected: not applied
+    assert r.link().rejected == {"nonfinite": 1}
+    r.command(MODE_DAMP)
+    r.step()
+    np.testing.assert_allclose(r.torques(), -np.asarray(r.config.damping) * r.v)
+    assert r.link().mode == "damp"
+    r.command(MODE_OFF)
+    r.step()
+    np.testing.assert_array_equal(r.torques(), 0.0)
+    assert r.link().mode == "off"
+
+
+def test_motor_server_watchdog_damp_then_off():
+    r = RobotSide(watchdog_timeout=0.050, damp_duration=0.1)
+    for _ in range(10):
+        r.command(MODE_RUN)
+        r.step()
+    t_last = r.link().last_valid_time
+    r.step(60)
+    link = r.link()
+    assert link.mode == "watchdog_damp" and link.watchdog_trips == 1
+    t_damp = [tr[0] for tr in link.transitions if tr[2] == "watchdog_damp"][0]
+    assert 0.050 < t_damp - t_last <= 0.050 + DT + 1e-9
+    np.testing.assert_allclose(r.torques(), -np.asarray(r.config.damping) * r.v)
+    r.step(100)
+    link = r.link()
+    assert link.mode == "watchdog_off"
+    np.testing.assert_array_equal(r.torques(), 0.0)
+    r.command(MODE_RUN)  # latched off
+    r.step(2)
+    assert r.link().mode == "watchdog_off"
+    np.testing.assert_array_equal(r.torques(), 0.0)
+
+
+def test_motor_server_resumes_during_damping():
+    r = RobotSide(watchdog_timeout=0.010, damp_duration=1.0)
+    r.command(MODE_RUN)
+    r.step(20)
+    assert r.link().mode == "watchdog_damp"
+    r.command(MODE_RUN, np.full(N_ACT, -1.0))
+    r.step()
+    assert r.link().mode == "run"
+    np.testing.assert_array_equal(r.torques(), -1.0)
+    r2 = RobotSide(watchdog_timeout=0.010, damp_duration=1.0, resume_after_damp=False)
+    r2.command(MODE_RUN)
+    r2.step(20)
+    r2.command(MODE_RUN)
+    r2.step()
+    assert r2.link().mode == "watchdog_damp"
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(ValueError, match="watchdog_timeout"):
+        HardwareInterfaceConfig(watchdog_timeout=0.0).Validate()
+    with pytest.raises(ValueError, match="damping"):
+        RobotLinkConfig(damping=[1.0]).Validate()

@@ -1,0 +1,80 @@
+"""The controller system through HardwareInterface, over LCM (memq://, one process),
+to the simulated robot behind SimulatedRobotLcm, against scenario/run.py's direct
+diagram: the same scenario (balance on flat ground with a 30 N push at 1 s, the
+estimator in the loop, controller period 5 ms) for 3 s.
+
+Stated tolerance: none, the two trajectories must be identical to the bit. The status
+of the sample taken at t_k is published just after t_k and reaches the estimator's
+tick at t_{k+1}, as over the direct wire; the command of the tick at t_k is published
+just after t_k and the plant's step at t_{k+1} applies it, as over the direct wire
+(the discrete plant reads the torques held before the controller's update of the same
+instant). Doubles cross LCM unchanged. A link that delayed, reordered, lost or
+rounded anything, or mapped a joint wrong, would change the trajectory.
+"""
+
+import numpy as np
+import pytest
+
+from dreamer_drake.hardware.loopback import run_loopback
+from dreamer_drake.scenario.metrics_probe import SIGNALS
+from dreamer_drake.scenario.run import run
+from dreamer_drake.scenario.scenario import load_scenario
+
+pytestmark = pytest.mark.slow
+
+BALANCE_PUSH = """
+name: balance_push
+description: balance on flat ground, estimator in the loop, a 30 N push at 1 s
+duration: 3.0
+controller_period: 0.005
+state_source: estimator
+initial_skill: balance
+events:
+  - {kind: enable_upper_body, time: 0.3}
+  - {kind: enable_base, time: 0.3}
+disturbances:
+  pushes:
+    - {body: thorax_link, force: [30.0, 0.0, 0.0], point: [0.0, 0.0, 0.0], start_time: 1.0, duration: 0.2}
+"""
+DURATION = 3.0
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    from dreamer_drake.hardware.realtime import limit_blas_threads
+    limit_blas_threads(1)
+    path = tmp_path_factory.mktemp("loopback") / "balance_push.yaml"
+    path.write_text(BALANCE_PUSH)
+    scenario = load_scenario(path)
+    direct = run(scenario=scenario, duration=DURATION, progress=False)
+    lcm = run_loopback(load_scenario(path), duration=DURATION)
+    return direct, lcm
+
+
+def test_same_trajectory_as_the_direct_diagram(runs):
+    direct, lcm = runs
+    assert not direct.metrics["fell"] and not lcm.metrics["fell"]
+    # run.py advances in chunks and stops a hair before 3 s (one log sample fewer).
+    n = min(len(lcm.times), len(direct.times))
+    assert n >= round(DURATION / 0.01) and abs(len(lcm.times) - len(direct.times)) <= 1
+    np.testing.assert_array_equal(lcm.times[:n], direct.times[:n])
+    for k, name in enumerate(SIGNALS):
+        np.testing.assert_array_equal(lcm.signals[k, :n], direct.signals[k, :n], err_msg=name)
+    np.testing.assert_array_equal(lcm.torques[:, :n], direct.torques[:, :n])
+    # The motion is not trivial: the push moved the CoM, the motors worked.
+    assert np.max(np.abs(lcm.applied)) > 1.0
+    assert direct.metrics["com_error_max_m"] > 0.003
+
+
+def test_link_counts(runs):
+    _, lcm = runs
+    link, robot = lcm.link, lcm.robot_link
+    n_status = round(DURATION / 1e-3)  # one per sensor sample, plus the initial one
+    assert link.valid == link.received and link.rejected_total == 0 and link.missed == 0
+    assert n_status <= link.valid <= n_status + 1
+    assert link.watchdog_trips == 0 and link.state == "ok"
+    n_cmd = round(DURATION / 0.005)
+    assert robot.valid == robot.received and robot.rejected_total == 0 and robot.missed == 0
+    assert n_cmd <= robot.valid <= n_cmd + 1
+    assert robot.mode == "run" and robot.watchdog_trips == 0
+    assert [tr[1:3] for tr in robot.transitions] == [("waiting", "run")]
