@@ -56,14 +56,17 @@ def synthetic_bundles(model, n=N, seed=3):
     return out
 
 
-def run_core(model, bundles, config=None, terrain=None):
-    """Ticks EstimatorCore through `bundles`; returns (states (n, size), statuses)."""
+def run_core(model, bundles, config=None, terrain=None, before_tick=None):
+    """Ticks EstimatorCore through `bundles` (calling before_tick(k) first, if given);
+    returns (core, states (n, size), statuses)."""
     core = EstimatorCore(model, config, terrain)
     s = core.DefaultState((0.0, 0.0, 0.0, 0.0))
     status = EstimatorStatus()
     gains = core.config.gains
     states, statuses = [], []
     for k, bundle in enumerate(bundles):
+        if before_tick:
+            before_tick(k)
         s, status = core.Step(s, bundle, gains, (0.0, 0.0, 0.0, 0.0), status, k * core.dt)
         states.append(s.copy())
         statuses.append(status)
@@ -196,14 +199,12 @@ def test_whole_bundle_nan_holds_everything(model):
 
 
 class FlakyMap:
-    """A terrain map that raises during ticks [start, stop) of the run."""
+    """A terrain map that raises while `down`."""
 
-    def __init__(self, start, stop):
-        self.calls, self.start, self.stop = 0, start, stop
+    down = False
 
     def normal(self, x, y):
-        self.calls += 1
-        if self.start * 3 <= self.calls < self.stop * 3:  # 3 wheels per tick
+        if self.down:
             raise RuntimeError("map server down")
         return np.array([0.0, 0.0, 1.0])
 
@@ -213,14 +214,18 @@ class FlakyMap:
 
 def test_exception_inside_a_tick_is_caught(model):
     b = synthetic_bundles(model)
-    core, states, statuses = run_core(model, b, terrain=FlakyMap(FAULT, FAULT + 4))
+    flaky = FlakyMap()
+
+    def before_tick(k):
+        flaky.down = FAULT <= k < FAULT + 4
+
+    core, states, statuses = run_core(model, b, terrain=flaky, before_tick=before_tick)
     bad = np.flatnonzero(flagged(statuses, "internal"))
-    assert len(bad) >= 4 and bad[0] in (FAULT - 1, FAULT)
-    assert "map server down" in statuses[bad[0]].last_fault
+    assert np.array_equal(bad, np.arange(FAULT, FAULT + 4))
+    assert "map server down" in statuses[FAULT].last_fault
     x = states[:, core.layout.x]
-    for k in bad:
-        assert np.array_equal(x[k], x[bad[0] - 1])
-    check_recovered(core, states, statuses, bad[-1] + 1)
+    assert np.array_equal(x[FAULT:FAULT + 4], np.tile(x[FAULT - 1], (4, 1)))
+    check_recovered(core, states, statuses, FAULT + 4)
 
 
 def test_garbage_before_initialization(model):

@@ -20,14 +20,19 @@ Per tick (EstimatorCore.Step):
    accepted sample and qd_max its velocity limit from the model (jumps are checked
    once initialized). A persistent offset is therefore accepted once it is within
    what the joint could have travelled since; a glitch shorter than that is rejected.
-2. Initialization (the robot must be at rest for init_samples good IMU samples with
-   ||accel| - g| <= accel_gate, 0.2 s by default): roll and pitch from the running mean of the specific force
-   (init_from_accelerometer; else the level guess), yaw the given initial heading,
-   the base position the given initial position, the base twist zero; at the end of
-   the window the gyro bias about gravity is the window's mean gyro reading along
-   gravity (calibrate_gyro_bias; the accelerometer-observable part is left to the
-   filter's integral term, because a robot settling on its rollers rocks during the
-   window). Until then the status is not valid.
+2. Start-up. Until the first IMU sample with ||accel| - g| <= accel_gate (the bounce
+   of a robot just set down is skipped), the estimate is the guess: level, the given
+   heading and position, the joints from the encoders. That sample's tilt gives roll
+   and pitch (init_from_accelerometer; else level), yaw is the given heading. Then
+   the filter and the odometry run; for the first init_samples samples (0.2 s, the
+   start-up window) the filter's kp is raised to kp_startup (10 rad/s: the first
+   sample's noise and the robot's rocking are averaged out in ~0.1 s; not with a level
+   start, which keeps kp) and its integral term is off, and the gyro bias about
+   gravity is measured: the window's mean of (gyro - the wheels' angular velocity
+   from the constraint model), along gravity (calibrate_gyro_bias). Referencing the
+   wheels makes the calibration right even if the robot turns during the window (a
+   controller starting up); the accelerometer-observable part of the bias is left to
+   the integral term. The status is valid from the end of the window.
 3. Orientation: a Mahony complementary filter on SO(3) in the IMU (= base_link) frame,
    with the accelerometer low-passed (time constant tau) in a frame that turns with
    the body (so the low-pass smooths the rollers' vibration without lagging a
@@ -114,6 +119,9 @@ class EstimatorGains:
     # Integral gain (rad/s^2): gyro bias estimation from the same error (roll/pitch
     # axes; the bias about gravity is not observable).
     ki: float = 0.02
+    # Proportional gain during the startup window (rad/s; with init_from_accelerometer):
+    # the first sample's tilt is averaged with time constant 1 / kp_startup.
+    kp_startup: float = 10.0
     # 1: subtract the base's linear acceleration (from the odometry) from the
     # accelerometer reading before taking it as gravity; 0: do not.
     accel_compensation: float = 1.0
@@ -143,13 +151,15 @@ class EstimatorGains:
 class EstimatorConfig:
     # Tick period (s): the sensor rate.
     period: float = 0.001
-    # Good IMU samples averaged at start (the robot at rest): 0.2 s at 1 kHz.
+    # Samples of the start-up window (IMU near |g| and wheels good): 0.2 s at 1 kHz.
     init_samples: int = 200
-    # Roll and pitch at start from the mean accelerometer reading (False: start from
-    # the level guess and let the filter converge, time constant 1 / kp).
+    # Roll and pitch at start from the first accelerometer sample, refined at
+    # kp_startup over the window (False: start from the level guess and let the filter
+    # converge at kp, time constant 1 / kp).
     init_from_accelerometer: bool = True
-    # Gyro bias about gravity at start from the mean gyro reading (False: zero); the
-    # bias about the other two axes is estimated by the filter's integral term.
+    # Gyro bias about gravity from the start-up window (gyro minus the wheels' angular
+    # velocity; False: zero); the bias about the other two axes is estimated by the
+    # filter's integral term.
     calibrate_gyro_bias: bool = True
     # Base angular velocity: "gyro" (bias-corrected gyro) or "constraints" (J_c v = 0).
     angular_velocity_source: str = "gyro"
@@ -216,7 +226,7 @@ class _Layout:
         sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3), ("v_lin_prev", 3),
                  ("acc_lp", 3), ("acc_f", 3), ("enc_q", n_enc), ("enc_v", n_enc), ("enc_since", n_enc),
                  ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
-                 ("init_gyro", 3), ("initialized", 1)]
+                 ("init_gyro", 3), ("started", 1), ("initialized", 1)]
         start = 0
         for name, n in sizes:
             setattr(self, name, slice(start, start + n))
@@ -407,37 +417,32 @@ class EstimatorCore:
         v[self._enc_v] = enc_v
         q[self._q_thorax] = q[self._q_hip]  # the wire
         v[self._v_thorax] = v[self._v_hip]
-        if s[L.initialized][0] < 0.5:
-            # Samples far from |g| (the bounce of a robot just set down) are skipped.
-            if imu_ok and abs(float(np.linalg.norm(acc)) - GRAVITY) <= gains.accel_gate:
-                s[L.init_count] += 1
-                s[L.init_acc] += acc
-                s[L.init_gyro] += gyro
-            x0, y0, z0, yaw0 = initial_pose
-            n = s[L.init_count][0]
-            # Roll and pitch from the running mean of the accelerometer (provisional
-            # until the window is full), yaw the given heading.
-            roll, pitch = (roll_pitch_from_specific_force(s[L.init_acc] / n)
-                           if c.init_from_accelerometer and n > 0 else (0.0, 0.0))
+        x0, y0, z0, yaw0 = initial_pose
+        gated = imu_ok and abs(float(np.linalg.norm(acc)) - GRAVITY) <= gains.accel_gate
+        if s[L.started][0] < 0.5:
+            if not gated:
+                # Nothing to start from yet (no IMU sample near |g|: an interface
+                # starting up, or the bounce of a robot just set down): the guess.
+                q[self._quat] = [math.cos(0.5 * yaw0), 0.0, 0.0, math.sin(0.5 * yaw0)]
+                q[self._pos] = [x0, y0, z0]
+                v[self._base_v] = 0.0
+                s[L.q], s[L.v] = q, v
+                s[L.normals] = self._Normals(q)
+                return s
+            roll, pitch = (roll_pitch_from_specific_force(acc) if c.init_from_accelerometer
+                           else (0.0, 0.0))
             quat = RollPitchYaw(roll, pitch, yaw0).ToQuaternion()
             q[self._quat] = [quat.w(), quat.x(), quat.y(), quat.z()]
-            if n >= c.init_samples:
-                # Only the bias about gravity (which the accelerometer cannot observe)
-                # is taken from the window's mean gyro reading: the other two axes are
-                # left to the integral term, since a robot settling on its wheels
-                # rocks during the window and its rocking rate would enter the bias
-                # (0.2 deg in 0.2 s after placement on the ramp = 0.017 rad/s, a
-                # steady tilt error of 0.5 deg with kp = 2).
-                g_dir = s[L.init_acc] / np.linalg.norm(s[L.init_acc])
-                mean_gyro = s[L.init_gyro] / n
-                s[L.bias] = (mean_gyro @ g_dir) * g_dir if c.calibrate_gyro_bias else 0.0
-                s[L.acc_f] = s[L.init_acc] / n
-                s[L.initialized] = 1.0
             q[self._pos] = [x0, y0, z0]
-            v[self._base_v] = 0.0
-            s[L.q], s[L.v] = q, v
+            s[L.acc_f] = acc
+            s[L.started] = 1.0
             s[L.normals] = self._Normals(q)
-            return s
+        startup = s[L.initialized][0] < 0.5
+        kp, ki = gains.kp, gains.ki
+        if startup:
+            ki = 0.0
+            if c.init_from_accelerometer:
+                kp = max(kp, gains.kp_startup)
         # Orientation (Mahony).
         quat = q[self._quat]
         R = quat_to_matrix(quat)
@@ -456,8 +461,8 @@ class EstimatorCore:
             if abs(float(np.linalg.norm(f)) - a_ref_norm) <= gains.accel_gate:
                 # Linear in f (not f / |f|): zero-mean vibration averages out.
                 e = _cross(f, R.T @ a_ref) / (a_ref_norm * a_ref_norm)
-                w_c += gains.kp * e
-                s[L.bias] -= gains.ki * e * dt
+                w_c += kp * e
+                s[L.bias] -= ki * e * dt
             quat = quat_multiply(quat, quat_exp(w_c, dt))
             quat /= np.linalg.norm(quat)
             q[self._quat] = quat
@@ -465,6 +470,22 @@ class EstimatorCore:
             omega_world = R @ w
         else:
             omega_world = None
+        if startup and wheels_ok:
+            # The gyro bias about gravity: the mean over the window of the gyro minus
+            # the wheels' angular velocity (the constraint model), along gravity. The
+            # accelerometer-observable part is left to the integral term: a robot
+            # settling on its rollers rocks, and its rocking rate is not the bias.
+            _, omega_c = self._Odometry(q, v, s[L.normals], None, "constraints")
+            if gated:
+                s[L.init_count] += 1
+                s[L.init_acc] += acc
+                s[L.init_gyro] += gyro - R.T @ omega_c
+            n = s[L.init_count][0]
+            if n >= c.init_samples:
+                g_dir = s[L.init_acc] / np.linalg.norm(s[L.init_acc])
+                mean = s[L.init_gyro] / n
+                s[L.bias] = (mean @ g_dir) * g_dir if c.calibrate_gyro_bias else 0.0
+                s[L.initialized] = 1.0
         # Base twist from the constraint model, position by integration.
         if wheels_ok:
             source = c.angular_velocity_source if imu_ok else "constraints"
