@@ -268,3 +268,26 @@ def test_benchmark_function_keys():
     r = benchmark_estimator(300)
     assert r["estimator_ticks"] == 300
     assert 0 < r["estimator_tick_median_us"] <= r["estimator_tick_p99_us"]
+
+
+def test_config_loads_from_yaml():
+    from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+    cfg = yaml_load_typed(schema=EstimatorConfig, data=(
+        "{init_samples: 100, gains: {kp: 1.5}, angular_velocity_source: constraints}"))
+    assert cfg.init_samples == 100 and cfg.gains.kp == 1.5
+    assert cfg.gains.ki == EstimatorGains().ki
+    cfg.Validate()
+    assert yaml_load_typed(schema=EstimatorConfig, data=yaml_dump_typed(cfg)) == cfg
+
+
+def test_in_the_controller_system(model):
+    """The controller system builds its estimator with (model, config, initial_pose)."""
+    from dreamer_drake.controller.controller_system import ControllerSystem
+    from dreamer_drake.controller.paper_skills import builtin_skills
+    cs = ControllerSystem(model, builtin_skills(), state_source="estimator",
+                          initial_pose=(0.1, 0.2, 0.3))
+    ctx = cs.CreateDefaultContext()
+    assert cs.GetInputPort("sensor_bundle").size() == 46
+    x = cs.GetOutputPort("estimated_state").Eval(ctx)
+    assert np.allclose(x[model.indices.base_q[4:7]], [0.1, 0.2, 0.0])
+    assert math.degrees(rpy(x[:4])[2]) == pytest.approx(math.degrees(0.3))

@@ -230,3 +230,14 @@ def test_config_validation():
         SimulatedRobot(sensor_config=SensorConfig(gyro_bias=[0.0, 1.0]))
     with pytest.raises(ValueError, match="sample_period"):
         SimulatedRobot(sensor_config=SensorConfig(sample_period=0.0))
+
+
+def test_config_loads_from_yaml():
+    from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+    cfg = yaml_load_typed(schema=SensorConfig, data=(
+        "{gyro_bias: [0.1, 0.2, 0.3], seed: 4, encoder_velocity_mode: finite_difference}"))
+    assert cfg.gyro_bias == [0.1, 0.2, 0.3] and cfg.seed == 4
+    assert cfg.encoder_velocity_mode == "finite_difference"
+    cfg.Validate()
+    again = yaml_load_typed(schema=SensorConfig, data=yaml_dump_typed(cfg))
+    assert again == cfg
