@@ -70,4 +70,7 @@ class OperatorEventSource(LeafSystem):
     def _Calc(self, context, output):
         t = context.get_time()
         due = [e for e in self._events if e.time <= t + 1e-12]
-        output.set_value(due + list(context.get_abstract_state(self._pressed).get_value()))
+        pressed = list(context.get_abstract_state(self._pressed).get_value())
+        # Merged by time (stable: scheduled first at equal times) so that the list only
+        # grows at its end: the state machine applies the events past those it has seen.
+        output.set_value(sorted(due + pressed, key=lambda e: e.time))
