@@ -23,7 +23,7 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
-    from dreamer_drake.scenario.run import run
+    from dreamer_drake.scenario.run import make_skills, run
     from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
     try:
         scenario = load_scenario(args.scenario)
@@ -31,8 +31,17 @@ def main(args) -> int:
             scenario = apply_overrides(scenario, args.set)
     except (ValueError, FileNotFoundError) as e:
         raise UsageError(str(e)) from None
+    try:
+        # The skills (initial_skill, start_skill events, skills: section) are checked
+        # when the diagram is built; check them here, before anything runs.
+        make_skills(scenario)
+    except (ValueError, KeyError) as e:
+        raise UsageError(f"{args.scenario}: {e}") from None
     if args.duration is not None and not args.duration > 0:
         raise UsageError(f"--duration: must be > 0 s, got {args.duration}")
+    if args.html and args.no_meshcat:
+        # The replay is Meshcat's recording: without Meshcat no file would be written.
+        raise UsageError("--html: the replay is recorded by Meshcat; drop --no-meshcat")
     meshcat = None
     if not args.no_meshcat:
         from pydrake.geometry import Meshcat

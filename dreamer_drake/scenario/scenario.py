@@ -2,9 +2,13 @@
 Loaded with Drake's yaml_load_typed (unknown keys are errors); every field has a
 commented default here and a row in diagrams/README.md."""
 
+import dataclasses
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import typing
+
+import yaml
 
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -99,6 +103,60 @@ class Scenario:
                 raise ValueError(f"{where}.initial_pose.joints_deg.{name}: not finite")
 
 
+def _fields_of(schema):
+    """(names, type hints) of a dataclass or a pydrake (pybind) config class, else None."""
+    if dataclasses.is_dataclass(schema):
+        return [f.name for f in dataclasses.fields(schema)], typing.get_type_hints(schema)
+    if hasattr(schema, "__fields__"):
+        return [f.name for f in schema.__fields__], {f.name: f.type for f in schema.__fields__}
+    return None
+
+
+def _find_bad_field(schema, data, where: str):
+    """The first field of the raw YAML mapping `data` that does not load into `schema`,
+    as 'where.field: why (allowed ...)', or None. Drake's yaml_load_typed names neither
+    the section of an unknown key nor the field of a wrong-typed scalar."""
+    names_hints = _fields_of(schema)
+    if names_hints is None or not isinstance(data, dict):
+        return None
+    names, hints = names_hints
+    for key, value in data.items():
+        if key not in names:
+            return f"{where}.{key}: unknown field; the fields of {where} are {names}"
+        try:
+            yaml_load_typed(schema=schema, data=yaml.safe_dump({key: value}))
+        except (RuntimeError, ValueError, TypeError) as e:
+            return _narrow(hints.get(key), value, f"{where}.{key}") or (
+                f"{where}.{key}: expected {_type_name(hints.get(key))}, got {value!r} ({e})")
+    return None
+
+
+def _narrow(schema, value, where: str):
+    args = [a for a in typing.get_args(schema) if a is not type(None)]
+    if typing.get_origin(schema) is typing.Union and len(args) == 1:
+        schema = args[0]  # Optional[T]
+    if isinstance(value, dict):
+        return _find_bad_field(schema, value, where)
+    if typing.get_origin(schema) is list and isinstance(value, list) and args:
+        for k, item in enumerate(value):
+            found = _narrow(args[0], item, f"{where}[{k}]")
+            if found:
+                return found
+    return None
+
+
+def _type_name(schema) -> str:
+    return getattr(schema, "__name__", str(schema)).replace("typing.", "")
+
+
+def _explain(data, error) -> str:
+    """A located message for a yaml_load_typed failure on the raw mapping `data`."""
+    try:
+        return _find_bad_field(Scenario, data, "scenario") or str(error)
+    except Exception:  # the locator must never hide the original error
+        return str(error)
+
+
 def load_scenario(path) -> Scenario:
     """Loads and validates a scenario file; errors name the file and the field."""
     path = Path(path)
@@ -106,8 +164,13 @@ def load_scenario(path) -> Scenario:
         raise FileNotFoundError(f"scenario file not found: {path}")
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path))
-    except RuntimeError as e:
-        raise ValueError(f"{path}: {e}") from None
+    except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as e:
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError:
+            data = None
+        message = " ".join(_explain(data, e).split())  # one line (YAML syntax errors)
+        raise ValueError(f"{path}: {message}") from None
     try:
         scenario.Validate()
     except ValueError as e:
@@ -136,7 +199,7 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
         node[parts[-1]] = yaml.safe_load(value)
     try:
         result = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(data))
-    except RuntimeError as e:
-        raise ValueError(f"--set: {e}") from None
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise ValueError(f"--set: {_explain(data, e)}") from None
     result.Validate()
     return result
