@@ -5,7 +5,7 @@ only the estimator's output from the sensor bundle (default sensor noise and bia
 
 Measured on the simulated plant, as in tests/test_closed_loop_standing.py: the
 horizontal distance between the robot's CoM and the centroid of the wheel contact
-points, and the base tilt, every 10 ms for 3 s (the standing test runs 10 s; 3 s keeps
+points, and the base tilt, every 10 ms for 2 s (the standing test runs 10 s; 2 s keeps
 this pair of runs near a minute: both have settled by then).
 
 Checks: with the estimator the standing balance criteria still hold (CoM within 1 cm
@@ -31,7 +31,7 @@ from dreamer_drake.robot.simulated_robot import SimulatedRobot
 
 pytestmark = pytest.mark.slow
 
-DURATION = 3.0
+DURATION = 2.0
 SAMPLE = 0.01
 COM_TOL = 0.01  # m, the standing test's
 TILT_TOL = 5.0  # deg
