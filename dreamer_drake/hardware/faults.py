@@ -94,13 +94,16 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     print(f"[faults] relaying {args.source} -> {args.target} (drop {args.drop:g})",
           file=sys.stderr, flush=True)
+    errors = 0
     while not stop["now"]:
         if args.duration and time.perf_counter() - t0 > args.duration:
             break
         try:
             lc.handle_timeout(50)
-        except OSError:  # interrupted by the stop signal
-            if not stop["now"]:
+            errors = 0
+        except OSError:  # interrupted by a signal (its handler runs after this)
+            errors += 1
+            if errors > 100:
                 raise
     print(json.dumps(faults.counts), flush=True)
     if args.stats_json:

@@ -90,8 +90,8 @@ class RobotLinkConfig:
 
 @dataclass(frozen=True)
 class RobotLinkStatus:
-    """The robot side's view of the link (never mutated; a new one per tick)."""
-    t: float = 0.0
+    """The robot side's view of the link (never mutated; a new one when it changes)."""
+    t: float = 0.0  # time of the last change
     mode: str = "waiting"  # one of ROBOT_MODES
     received: int = 0  # new command messages seen
     valid: int = 0
@@ -203,6 +203,8 @@ class CommandDecoder(LeafSystem):
         t = context.get_time()
         link = context.get_abstract_state(self._link).get_value()
         mode, reason, changes = self._Resolve(context, link)
+        if not changes and mode == link.mode:
+            return  # nothing new (the state keeps its value)
         changes["t"] = t
         if mode != link.mode:
             changes["mode"] = mode

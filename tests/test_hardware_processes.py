@@ -1,0 +1,349 @@
+"""The hardware rehearsal across processes: `dreamer-drake robot-sim` and
+`dreamer-drake controller` (and `link-status`, and the lossy relay), each started by
+the test inside a network namespace it creates (loopback up, multicast on, a route for
+224.0.0.0/4 to lo), over udpm://239.255.76.67:7667?ttl=0: no packet leaves it.
+
+Scenario: balance on flat ground with a 30 N push at 1 s, the estimator in the loop,
+controller period 5 ms (the paper's 200 Hz: at 1 kHz the Python controller's tick,
+0.5-1 ms, plus the estimator's leaves no time on this 2-core machine).
+
+  nominal   10 s: the robot does not fall; the status -> command latency (median,
+            p99) and the real-time rates are measured and printed; the metrics are
+            within the stated tolerance of the same scenario run in one process
+            (scenario/run.py); link-status sees both streams; when the robot-sim
+            stops first, the controller's watchdog trips and it sends MODE_DAMP.
+  lossy     10% of the statuses dropped, one with a NaN and one with a missing joint
+            (a relay between the two): the run completes, the two are rejected and
+            counted by reason, no command has a NaN (the robot rejected none).
+  kill      the controller is killed (SIGKILL) mid-run: the robot-sim goes to joint
+            damping within its watchdog time (50 ms) plus one plant period (1 ms) of
+            the last valid command, then off after 2 s, and it does not fall.
+
+The processes run as fast as this machine lets them (target: real time); the
+controller follows the robot's clock (--clock status), so a robot-sim slower than real
+time is rehearsed consistently; the rates achieved are printed with the results.
+"""
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
+
+URL = "udpm://239.255.76.67:7667?ttl=0"
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BALANCE_PUSH = """
+name: balance_push
+description: balance on flat ground, estimator in the loop, a 30 N push at 1 s
+duration: 10.0
+controller_period: 0.005
+state_source: estimator
+initial_skill: balance
+events:
+  - {kind: enable_upper_body, time: 0.3}
+  - {kind: enable_base, time: 0.3}
+disturbances:
+  pushes:
+    - {body: thorax_link, force: [30.0, 0.0, 0.0], point: [0.0, 0.0, 0.0], start_time: 1.0, duration: 0.2}
+"""
+ROBOT_WATCHDOG = 0.050
+PLANT_PERIOD = 0.001
+# Metrics of the cross-process run against the in-process run of the same scenario:
+# the link adds a variable delay (a command reaches the plant 1-3 plant steps after
+# its tick instead of exactly 1), which changes the response to the push a little.
+COM_MAX_TOL = (0.3, 0.002)  # relative, absolute (m)
+COM_RMS_TOL = (0.3, 0.002)
+TILT_MAX_TOL_DEG = 0.15
+
+
+def _run(*args, check=True):
+    return subprocess.run(list(args), check=check, capture_output=True, text=True)
+
+
+@contextmanager
+def netns():
+    if shutil.which("ip") is None:
+        pytest.skip("needs iproute2's `ip` for the network namespace")
+    name = "ddtest" + uuid.uuid4().hex[:8]
+    r = _run("ip", "netns", "add", name, check=False)
+    if r.returncode != 0:
+        pytest.skip(f"cannot create a network namespace (needs root): {r.stderr.strip()}")
+    try:
+        _run("ip", "-n", name, "link", "set", "lo", "up")
+        _run("ip", "-n", name, "link", "set", "lo", "multicast", "on")
+        _run("ip", "-n", name, "route", "add", "224.0.0.0/4", "dev", "lo")
+        yield name
+    finally:
+        _run("ip", "netns", "del", name, check=False)
+
+
+class Proc:
+    def __init__(self, ns, tmp, name, args):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
+                   PYTHONUNBUFFERED="1")
+        self.name = name
+        self.out_path = tmp / f"{name}.out"
+        self.err_path = tmp / f"{name}.err"
+        self.p = subprocess.Popen(["ip", "netns", "exec", ns, sys.executable, *args],
+                                  cwd=REPO, env=env, stdout=open(self.out_path, "w"),
+                                  stderr=open(self.err_path, "w"))
+
+    def wait(self, timeout):
+        try:
+            return self.p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            self.p.wait()
+            pytest.fail(f"{self.name} did not finish in {timeout} s:\n{self.err()[-3000:]}")
+
+    def err(self):
+        return self.err_path.read_text()
+
+    def stop(self):
+        if self.p.poll() is None:
+            self.p.terminate()
+            try:
+                self.p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait()
+
+
+def cli(*args):
+    return ["-m", "dreamer_drake.cli", *args]
+
+
+def _scenario(tmp):
+    path = tmp / "balance_push.yaml"
+    path.write_text(BALANCE_PUSH)
+    return path
+
+
+def _wait_robot_time(robot, t_min, timeout):
+    """Waits until robot-sim's status line reports simulated time >= t_min."""
+    deadline = time.time() + timeout
+    pattern = re.compile(r"\[robot-sim\] t = +([0-9.]+) s  motors")
+    while time.time() < deadline:
+        times = [float(m) for m in pattern.findall(robot.err())]
+        if times and times[-1] >= t_min:
+            return times[-1]
+        if robot.p.poll() is not None:
+            pytest.fail(f"robot-sim ended early:\n{robot.err()[-3000:]}")
+        time.sleep(0.1)
+    pytest.fail(f"robot-sim did not reach t = {t_min} s in {timeout} s:\n{robot.err()[-2000:]}")
+
+
+@pytest.fixture(scope="module")
+def nominal(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("nominal")
+    scenario = _scenario(tmp)
+    with netns() as ns:
+        robot = Proc(ns, tmp, "robot", cli(
+            "robot-sim", "--scenario", str(scenario), "--lcm-url", URL, "--no-meshcat",
+            "--duration", "10", "--quiet", "--metrics-json", str(tmp / "robot.json"),
+            "--log", str(tmp / "robot.npz")))
+        ctrl = Proc(ns, tmp, "controller", cli(
+            "controller", "--scenario", str(scenario), "--lcm-url", URL, "--duration", "10.3",
+            "--quiet", "--metrics-json", str(tmp / "controller.json")))
+        monitor = Proc(ns, tmp, "monitor", cli(
+            "link-status", "--lcm-url", URL, "--duration", "25", "--interval", "1", "--json"))
+        try:
+            assert robot.wait(240) == 0, robot.err()[-3000:]
+            assert ctrl.wait(60) == 0, ctrl.err()[-3000:]
+        finally:
+            monitor.stop()
+            robot.stop()
+            ctrl.stop()
+    reports = [json.loads(line) for line in monitor.out_path.read_text().splitlines()
+               if line.startswith("{")]
+    return dict(robot=json.loads((tmp / "robot.json").read_text()),
+                controller=json.loads((tmp / "controller.json").read_text()),
+                monitor=reports, log=dict(np.load(tmp / "robot.npz")), scenario=scenario)
+
+
+def test_nominal_balance_for_10_s(nominal):
+    r, c = nominal["robot"], nominal["controller"]
+    print(f"\nrobot-sim: real-time rate {r['loop_realtime_rate']:.2f}, tick median "
+          f"{r['loop_tick_time_median_us']:.0f} us p99 {r['loop_tick_time_p99_us']:.0f} us, "
+          f"{r['loop_slips']} slips")
+    print(f"controller: real-time rate {c['loop_realtime_rate']:.2f}, overruns "
+          f"{c['overruns']} of {c['commands']} ticks, ticks without a fresh status "
+          f"{c['loop_deadline_ticks']}")
+    print(f"status -> command latency (controller: status arrival -> command sent): "
+          f"median {c['latency_median_us']:.0f} us, p99 {c['latency_p99_us']:.0f} us")
+    print(f"round trip (robot: status sent -> command received): median "
+          f"{r['roundtrip_latency_median_us']:.0f} us, p99 {r['roundtrip_latency_p99_us']:.0f} us")
+    assert not r["fell"], r
+    assert r["sim_time_s"] >= 10.0 - 1e-6
+    assert r["loop_stopped_by"] == "duration"
+    for key in ("latency_median_us", "latency_p99_us"):
+        assert c[key] is not None and 0 < c[key] < 1e6, (key, c[key])
+    assert c["latency_count"] > 1000  # ~2000 commands answered a known status
+    assert 0 < r["roundtrip_latency_median_us"] <= r["roundtrip_latency_p99_us"]
+    assert c["rejected_messages"] == 0 and r["commands_rejected"] == 0
+    # The robot ran on the controller's commands the whole 10 s: its own watchdog did
+    # not trip before the controller stopped. The controller's (20 ms) may trip when
+    # this machine stalls the robot-sim that long (it is printed, and must recover).
+    transitions = [tuple(tr[1:3]) for tr in r["mode_transitions"]]
+    assert transitions[0] == ("waiting", "run")
+    early = [tr for tr in r["mode_transitions"][1:] if tr[0] < 9.99]
+    assert all(tr[2] in ("run", "damp") for tr in early), r["mode_transitions"]
+    trips = [t for t in c["trip_times_s"] if t < 10.0]
+    print(f"controller watchdog trips during the run: {trips} (recovered {c['recover_times_s']})")
+    assert len(trips) <= 3 and len(c["recover_times_s"]) == len(trips)
+    assert r["commands_valid"] >= 0.9 * 10.0 / 0.005
+    assert c["fsm_transitions"] and c["fsm_transitions"][0][2] == "balance"
+
+
+def test_controller_watchdog_when_the_robot_stops(nominal):
+    # The robot-sim ends at t = 10 s, the controller runs to 10.3 s: no status for more
+    # than 20 ms -> a trip, reported, and MODE_DAMP commands.
+    c = nominal["controller"]
+    final = [t for t in c["trip_times_s"] if t > 10.0]
+    assert len(final) == 1, c["trip_times_s"]
+    # 20 ms after the last status, + the 5 ms the status clock waits, + one tick.
+    assert final[0] <= 10.0 + 0.020 + 0.005 + 0.002, c["trip_times_s"]
+    assert c["damp_commands"] > 0
+
+
+def test_metrics_match_the_in_process_run(nominal):
+    from dreamer_drake.hardware.realtime import limit_blas_threads
+    from dreamer_drake.scenario.run import run
+    from dreamer_drake.scenario.scenario import load_scenario
+    limit_blas_threads(1)
+    direct = run(scenario=load_scenario(nominal["scenario"]), progress=False).metrics
+    r = nominal["robot"]
+    print(f"\ncom_error_max_m: in process {direct['com_error_max_m']:.4f}, across "
+          f"processes {r['com_error_max_m']:.4f}; com_error_rms_m "
+          f"{direct['com_error_rms_m']:.4f} / {r['com_error_rms_m']:.4f}; tilt_max_deg "
+          f"{direct['tilt_max_deg']:.3f} / {r['tilt_max_deg']:.3f}")
+    assert r["fell"] == direct["fell"] is False
+    for key, (rel, ab) in (("com_error_max_m", COM_MAX_TOL), ("com_error_rms_m", COM_RMS_TOL)):
+        assert abs(r[key] - direct[key]) <= rel * direct[key] + ab, (key, r[key], direct[key])
+    assert abs(r["tilt_max_deg"] - direct["tilt_max_deg"]) <= TILT_MAX_TOL_DEG
+
+
+def test_link_status_monitor(nominal):
+    reports = [m for m in nominal["monitor"] if m["link"] == "up" and m["command_mode"] == "run"]
+    assert reports, nominal["monitor"]
+    rates = [m["status_rate_hz"] for m in reports]
+    print(f"\nlink-status: status {min(rates):.0f}-{max(rates):.0f} Hz, command "
+          f"{min(m['command_rate_hz'] for m in reports):.0f}-"
+          f"{max(m['command_rate_hz'] for m in reports):.0f} Hz, latency median "
+          f"{np.median([m['latency_median_us'] for m in reports if m['latency_median_us']]):.0f} us")
+    rate = nominal["robot"]["loop_realtime_rate"]
+    whole = reports[1:-1]  # whole intervals of the run
+    assert len(whole) >= 3
+    # 1000 statuses and 200 commands per second of robot time.
+    assert np.median([m["status_rate_hz"] for m in whole]) > 0.7 * 1000 * rate
+    assert np.median([m["command_rate_hz"] for m in whole]) > 0.7 * 200 * rate
+    for m in whole:
+        assert m["status_rate_hz"] > 50 and m["command_rate_hz"] > 10
+        assert m["robot_mode"] == "run" and m["robot_watchdog"] == "ok"
+        assert m["latency_median_us"] is not None
+    assert max(m["status_total"] for m in nominal["monitor"]) > 5000
+
+
+@pytest.fixture(scope="module")
+def lossy(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("lossy")
+    scenario = _scenario(tmp)
+    with netns() as ns:
+        relay = Proc(ns, tmp, "relay", ["-m", "dreamer_drake.hardware.faults", "--lcm-url", URL,
+                                        "--from", "DREAMER_STATUS_RAW", "--to", "DREAMER_STATUS",
+                                        "--drop", "0.1", "--nan-at", "1500",
+                                        "--missing-joint-at", "2500", "--seed", "3",
+                                        "--stats-json", str(tmp / "relay.json")])
+        robot = Proc(ns, tmp, "robot", cli(
+            "robot-sim", "--scenario", str(scenario), "--lcm-url", URL, "--no-meshcat",
+            "--duration", "5", "--quiet", "--status-channel", "DREAMER_STATUS_RAW",
+            "--metrics-json", str(tmp / "robot.json"), "--log", str(tmp / "robot.npz")))
+        ctrl = Proc(ns, tmp, "controller", cli(
+            "controller", "--scenario", str(scenario), "--lcm-url", URL, "--duration", "5",
+            "--quiet", "--metrics-json", str(tmp / "controller.json")))
+        try:
+            assert robot.wait(180) == 0, robot.err()[-3000:]
+            assert ctrl.wait(60) == 0, ctrl.err()[-3000:]
+        finally:
+            relay.stop()
+            robot.stop()
+            ctrl.stop()
+    return dict(robot=json.loads((tmp / "robot.json").read_text()),
+                controller=json.loads((tmp / "controller.json").read_text()),
+                relay=json.loads((tmp / "relay.json").read_text()),
+                log=dict(np.load(tmp / "robot.npz")))
+
+
+def test_lossy_link(lossy):
+    r, c, relay = lossy["robot"], lossy["controller"], lossy["relay"]
+    print(f"\nrelay: {relay}; controller: {c['statuses_valid']} valid, "
+          f"{c['statuses_missed']} missed, rejected {c['rejected_by_reason']}; "
+          f"real-time rate {r['loop_realtime_rate']:.2f}")
+    assert r["sim_time_s"] >= 5.0 - 1e-6 and not r["fell"]
+    assert relay["nan"] == 1 and relay["missing_joint"] == 1
+    assert 0.07 < relay["dropped"] / relay["received"] < 0.13
+    assert c["rejected_by_reason"] == {"nonfinite": 1, "missing_name": 1}
+    assert c["rejected_messages"] == 2
+    assert c["statuses_missed"] >= 0.5 * relay["dropped"]
+    # No NaN went out: the robot rejected no command, applied finite torques only.
+    assert r["commands_rejected"] == 0 and r["commands_valid"] >= 0.9 * 5.0 / 0.005
+    assert np.all(np.isfinite(lossy["log"]["torques"]))
+    # The link stayed up: no watchdog trip on either side before the end.
+    assert all(tr[0] >= 4.9 for tr in r["mode_transitions"][1:]), r["mode_transitions"]
+    assert c["watchdog_trips"] == 0
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("kill")
+    scenario = _scenario(tmp)
+    with netns() as ns:
+        robot = Proc(ns, tmp, "robot", cli(
+            "robot-sim", "--scenario", str(scenario), "--lcm-url", URL, "--no-meshcat",
+            "--duration", "6", "--metrics-json", str(tmp / "robot.json")))
+        ctrl = Proc(ns, tmp, "controller", cli(
+            "controller", "--scenario", str(scenario), "--lcm-url", URL, "--duration", "60",
+            "--quiet"))
+        try:
+            t_kill = _wait_robot_time(robot, 2.0, timeout=120)
+            ctrl.p.kill()
+            ctrl.p.wait()
+            assert robot.wait(120) == 0, robot.err()[-3000:]
+        finally:
+            robot.stop()
+            ctrl.stop()
+    return dict(robot=json.loads((tmp / "robot.json").read_text()), t_kill=t_kill,
+                err=robot.err())
+
+
+def test_killed_controller_robot_damps(killed):
+    r = killed["robot"]
+    tr = r["mode_transitions"]
+    print(f"\nkilled the controller at robot t ~ {killed['t_kill']:.2f} s; transitions {tr}")
+    assert tr[0][1:3] == ["waiting", "run"]
+    assert [t[1:3] for t in tr[-2:]] == [["run", "watchdog_damp"],
+                                        ["watchdog_damp", "watchdog_off"]], tr
+    # Before the kill this loaded machine may stall the controller for longer than a
+    # watchdog time; each such trip must have recovered.
+    for a, b in zip(tr[1:-2:2], tr[2:-2:2]):
+        assert (a[1], b[2]) == ("run", "run") and a[2] == b[1], tr
+    t_damp, t_off = tr[-2][0], tr[-1][0]
+    t_last = r["last_valid_command_time_s"]
+    assert t_last >= killed["t_kill"] - 1.0
+    assert ROBOT_WATCHDOG < t_damp - t_last <= ROBOT_WATCHDOG + PLANT_PERIOD + 1e-9
+    assert abs(t_off - t_damp - 2.0) <= PLANT_PERIOD + 1e-9
+    assert "watchdog_damp" in killed["err"]  # reported as it happened
+    # Damping, then motors off: the torso and arm sag, the base stays upright.
+    assert not r["fell"] and r["sim_time_s"] >= 6.0 - 1e-6
+    print(f"after the kill: tilt max {r['tilt_max_deg']:.2f} deg, CoM error max "
+          f"{r['com_error_max_m']:.3f} m")
