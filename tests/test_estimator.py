@@ -21,7 +21,6 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
 
 from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.estimator import (

@@ -17,7 +17,6 @@ Stated behaviour, checked here (logged every 10 ms):
 The figures (max and mean errors, time spent wrong) are printed.
 """
 
-import math
 
 import numpy as np
 import pytest

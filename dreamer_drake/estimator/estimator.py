@@ -48,17 +48,18 @@ Per tick (EstimatorCore.Step):
    zero-mean vibration averages out instead of biasing the tilt. Defaults: kp = 2
    rad/s, ki = 0.02 rad/s^2, tau = 0.1 s. At rest f is constant, so the tilt error
    obeys the PI loop s^2 + kp s + ki = 0 (roots -1.99 and -0.01 rad/s): from a level
-   start on a 16 deg ramp, 16 deg * exp(-4) = 0.3 deg is left after 2 s, plus the slow
-   mode's ~16 deg * ki / kp^2 = 0.08 deg (with init_from_accelerometer, the default,
-   the start is the accelerometer's tilt instead). Yaw is not observable from
+   start on a 16 deg ramp at most 16 deg * exp(-4) = 0.3 deg is left after 2 s, plus
+   the slow mode's ~16 deg * ki / kp^2 = 0.08 deg (measured: 0.14 deg; with
+   init_from_accelerometer, the default, the start is the accelerometer's tilt). Yaw is not observable from
    gravity: the heading is the integrated gyro (bias about gravity calibrated at
    start) and drifts with the residual bias.
 4. Base twist (odometry) through the constraint model: with the new orientation and
-   the encoder joint speeds, J_c v = 0 (MakeDreamerConstraints, 3 rolling + 3 normal
-   rows; the wire row is met by q_thorax = q_hip) is solved for the base part:
-   angular_velocity_source "gyro" (default): w = R (gyro - b) and the linear velocity
-   is the least-squares solution of the 6 wheel rows; "constraints": all 6 base
-   velocities from the 6 wheel rows.
+   the encoder joint speeds, J_c v = 0 (the 3 rolling + 3 normal rows of
+   MakeDreamerConstraints, computed by EstimatorCore.WheelRows without the J̇v terms,
+   tested equal; the wire row is met by q_thorax = q_hip) is solved for the base
+   part: angular_velocity_source "gyro" (default): w = R (gyro - b) and the linear
+   velocity is the least-squares solution of the 6 wheel rows; "constraints": all 6
+   base velocities from the 6 wheel rows (also used while the IMU is bad).
 5. Base position: p += v_lin dt.
 6. Thorax from the wire: q_thorax = q_hip, qd_thorax = qd_hip (the thorax encoder is
    read and checked, not used).
@@ -71,23 +72,28 @@ Per tick (EstimatorCore.Step):
    ramp a wheel switches a few cm early or late). While the wheels straddle the edge
    between the flat board and the ramp the base plane is an average plane: without a
    map each normal is wrong by up to the ramp angle (the wheel alone on its surface)
-   while the transition lasts.
+   while the transition lasts. Measured (tests/test_estimator_terrain.py, driving up
+   the 16 deg ramp at 0.2 m/s): base plane 16.6 deg at worst during the 2 s of
+   straddling, < 0.4 deg on one plane; map exact except 0.56 s in all with a wheel on
+   the wrong side of the edge (the front wheel slipped against the ramp's foot, a 61
+   mm odometry error).
 
 Faults: a bad IMU sample is not used: the orientation is propagated with the angular
 velocity of the constraint model (the wheels' yaw rate; roll and pitch rates are zero
 on one plane) instead of the gyro, and the filter state (bias, low-pass) is left as it
 was; if the wheels are bad too, the orientation is held. A bad encoder sample of a
 joint is replaced by that joint's last good sample and, if a wheel is bad, the base
-position is held (no integration) and the base linear velocity is the last good one. Any exception inside a tick (e.g. a singular
-constraint matrix) is caught: the whole estimate is held and the fault counted. The
+position is held (no integration) and the base linear velocity is the last good one.
+Any exception inside a tick (e.g. a singular constraint matrix, a terrain map that
+raises) is caught: the whole estimate is held and the fault counted. The
 status reports valid (initialized and no fault this tick), the faults counted in ticks
 by kind, the faults active this tick and the last fault's message and time. The
 estimate recovers by itself when good data returns.
 
 Run-time parameters (Drake numeric parameters of the context, see EstimatorGains and
-Estimator.SetGains / GetGains): the filter gains kp, ki, accel_compensation,
-accel_gate, accel_filter_tau; and the initial pose (SetInitialPose), used at
-initialization.
+Estimator.SetGains / GetGains): the filter gains kp, ki, kp_startup,
+accel_compensation, accel_gate, accel_filter_tau; and the initial pose
+(SetInitialPose), used at start-up.
 """
 
 from dataclasses import dataclass, field, fields, replace
@@ -96,9 +102,8 @@ import math
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw
-from pydrake.systems.framework import BasicVector, LeafSystem
-
 from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.constraints import WheelContactPoint
 from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WHEEL_JOINTS, WIRE
