@@ -154,8 +154,11 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (12, 18, 24)}
     try:
+        from dreamer_drake.estimator import odometry_figures
         from dreamer_drake.estimator.benchmark import benchmark_estimator
-        result.update(benchmark_estimator(ticks=300 if quick else 2000))
+        est = benchmark_estimator(ticks=300 if quick else 2000)
+        result.update({k: v for k, v in est.items() if k.startswith("estimator_tick")})
+        result.update(odometry_figures())
     except ImportError as e:  # the estimator package is part of the install
         result["estimator_error"] = str(e)
     _print(result)
