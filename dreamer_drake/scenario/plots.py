@@ -1,17 +1,20 @@
 """Paper-style plots of a run: CoM error, hand tracking, base motion, torques."""
 
-import matplotlib
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+# The Figure API (no pyplot): no GUI backend is needed, and the importing process's
+# backend is left alone (matplotlib.use("Agg") here switched a notebook's inline
+# backend off).
+from matplotlib.figure import Figure
 import numpy as np
 
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.scenario.metrics_probe import SIGNAL
 
 
-def plot_run(result, scenario, path):
+def plot_run(result, scenario, path=None) -> Figure:
+    """The figure of a run, saved as PNG to `path` if given."""
     t, y, S = result.times, result.signals, SIGNAL
-    fig, ax = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+    fig = Figure(figsize=(9, 11))
+    ax = fig.subplots(4, 1, sharex=True)
     ax[0].plot(t, 100 * (y[S["com_x"]] - y[S["centroid_x"]]), label="x")
     ax[0].plot(t, 100 * (y[S["com_y"]] - y[S["centroid_y"]]), label="y")
     ax[0].set_ylabel("CoM - support centroid (cm)")
@@ -34,5 +37,6 @@ def plot_run(result, scenario, path):
     ax[3].legend(fontsize=6, ncol=4)
     fig.suptitle(scenario.name or "scenario")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
