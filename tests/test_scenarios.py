@@ -1,0 +1,151 @@
+"""Scenarios (issue 5 "Verify"):
+  * every diagrams/*.yaml loads, its skills build, and it runs for 1 s of simulated time
+    without error: no fall, finite torques, the controller's status valid at the end,
+    and a metrics dict with every key of the issue (the ramp distance where there is a
+    ramp); the 1 s runs are marked slow (about 10-30 s of wall time each on 2 cores);
+  * parameter reflection: a gain set by name (SkillFSM.SetParameter) between
+    Simulator.AdvanceTo calls changes the closed-loop response. The hand-base goal of
+    the kinesthetic skill steps by 5 cm at t = 0.05 s on the simulated robot (true
+    state, no estimator), once with the skill's gains (Kp 100, Kd 20) and once with
+    Kp 400, Kd 40 set by name at the step. 0.1 s after the step the ideal responses of
+    xdd = Kp (g - x) - Kd xd have covered 26.4 % and 59.4 % of the step; each run must
+    be within 8 % of the step of its ideal (measured: about 1 %), i.e. the response
+    follows the gains that were set while running.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE
+from dreamer_drake.scenario.metrics_probe import SIGNAL
+from dreamer_drake.scenario.run import build, make_skills, run
+from dreamer_drake.scenario.scenario import METRIC_NAMES, Scenario, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "diagrams").glob("*.yaml"))
+RUN_S = 1.0
+
+
+def test_there_are_scenarios():
+    names = {p.stem for p in SCENARIOS}
+    for name in ("slope_7deg", "slope_16deg", "balance_tilt", "hand_rectangle"):
+        assert name in names, f"diagrams/{name}.yaml missing; have {sorted(names)}"
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_scenario_loads_and_its_skills_build(path):
+    scenario = load_scenario(path)
+    assert scenario.name == path.stem, "the scenario's name should be its file's"
+    skills = make_skills(scenario)
+    assert scenario.initial_skill in skills
+    assert scenario.duration > RUN_S
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_scenario_runs_for_1s(path):
+    scenario = load_scenario(path)
+    result = run(scenario=scenario, duration=RUN_S, progress=False)
+    m = result.metrics
+    print(f"{path.stem}: real-time factor {m['realtime_factor']:.3f}, "
+          f"{m['wall_time_s']:.1f} s of wall time; transitions {result.fsm_transitions}")
+    missing = [k for k in METRIC_NAMES if k not in m]
+    assert not missing, f"metrics lack {missing}"
+    json.dumps(m, allow_nan=False)
+    assert m["fell"] is False, m
+    assert m["sim_time_s"] == pytest.approx(RUN_S, abs=1e-9)
+    assert m["wall_time_s"] > 0 and m["realtime_factor"] > 0
+    for key in ("com_error_max_m", "com_error_rms_m", "posture_error_final_rad",
+                "base_speed_max_mps", "wheel_slip_max_mps", "torque_saturation_fraction"):
+        assert m[key] is not None and math.isfinite(m[key]), (key, m[key])
+    if scenario.terrain.kind == "slope":
+        assert m["distance_climbed_m"] is not None
+    else:
+        assert m["distance_climbed_m"] is None
+    assert result.times[-1] == pytest.approx(RUN_S, abs=1e-9)
+    assert np.all(np.isfinite(result.torques))
+    valid = result.signals[SIGNAL["status_valid"]]
+    assert valid[-1] == 1.0, "the controller's input is invalid at the end of the run"
+
+
+# --------------------------------------------------------------------------------------
+# Parameter reflection
+
+STEP_T = 0.05  # s
+STEP = 0.05  # m, hand-base goal step in the base's x
+MEASURE_AFTER = 0.1  # s after the step
+TOL = 0.08  # of the step
+
+
+def ideal_progress(t, kp, kd):
+    """Fraction of a unit step covered at t by xdd = kp (1 - x) - kd xd from rest
+    (critically damped or overdamped gains only)."""
+    w = math.sqrt(kp)
+    assert abs(kd - 2 * w) < 1e-9, "critically damped only"
+    return 1.0 - (1.0 + w * t) * math.exp(-w * t)
+
+
+def hand_base_step(gains=None):
+    """Runs the kinesthetic skill standing on flat ground; at STEP_T sets the hand-base
+    goal (and `gains`: {'kp': .., 'kd': ..}) by name; returns (t, progress) samples."""
+    scenario = Scenario(name="reflection", duration=STEP_T + MEASURE_AFTER,
+                        state_source="true_state", initial_skill="kinesthetic",
+                        upper_body_enabled=True, base_enabled=True, log_period=0.005)
+    diagram, parts = build(scenario)
+    context = diagram.CreateDefaultContext()
+    robot = parts["robot"]
+    robot.SetStanding(robot.GetMyMutableContextFromRoot(context),
+                      joints={"right_j3": math.pi / 2})
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    fsm = parts["controller"].fsm
+    simulator.AdvanceTo(STEP_T)
+    for name, value in (gains or {}).items():
+        fsm.SetParameter(f"kinesthetic.hand_base.{name}", value)
+    goal = np.array(NOMINAL_HAND_BASE) + [STEP, 0.0, 0.0]
+    fsm.SetParameter("kinesthetic.hand_base.goal", goal)
+    simulator.AdvanceTo(STEP_T + MEASURE_AFTER)
+    log = parts["signal_log"].FindLog(context)
+    t, y = log.sample_times(), log.data()
+    x = y[SIGNAL["hand_base_x"]]
+    x0 = np.interp(STEP_T, t, x)
+    after = t >= STEP_T - 1e-9
+    # The probe logs the goal the controller runs: it stepped at STEP_T.
+    assert np.allclose(y[SIGNAL["hand_base_goal_x"]][t > STEP_T + 1e-9], goal[0])
+    return fsm, t[after] - STEP_T, (x[after] - x0) / STEP
+
+
+@pytest.fixture(scope="module")
+def default_gains_run():
+    return hand_base_step()
+
+
+@pytest.fixture(scope="module")
+def high_gains_run():
+    return hand_base_step({"kp": 400.0, "kd": 40.0})
+
+
+def test_gain_set_by_name_while_running_changes_the_response(default_gains_run,
+                                                             high_gains_run):
+    fsm, t, slow = default_gains_run
+    params = fsm.Parameters()
+    assert params["kinesthetic.hand_base.kp"] == 100.0
+    assert params["kinesthetic.hand_base.kd"] == 20.0
+    fsm_high, t_high, fast = high_gains_run
+    assert fsm_high.Parameters()["kinesthetic.hand_base.kp"] == 400.0
+    at = MEASURE_AFTER
+    slow_end = float(np.interp(at, t, slow))
+    fast_end = float(np.interp(at, t_high, fast))
+    ideal_slow = ideal_progress(at, 100.0, 20.0)
+    ideal_fast = ideal_progress(at, 400.0, 40.0)
+    report = (f"{at} s after the step: Kp 100 covered {slow_end:.3f} (ideal {ideal_slow:.3f}), "
+              f"Kp 400 set by name covered {fast_end:.3f} (ideal {ideal_fast:.3f})")
+    print(report)
+    assert abs(slow_end - ideal_slow) < TOL, report
+    assert abs(fast_end - ideal_fast) < TOL, report
+    assert fast_end - slow_end > 0.25, report
