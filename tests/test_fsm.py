@@ -24,6 +24,7 @@ must fall in [t_cause, t_cause + period].
 
 import math
 from pathlib import Path
+import struct
 
 import numpy as np
 import pytest
@@ -64,14 +65,23 @@ OK_STATUS = status(level("com", 0.01), level("hand_base", 0.01), level("base", 0
                    level("posture", 0.1, dim=9))
 
 
+def _mp_str(s):
+    b = s.encode()
+    return (bytes([0xa0 | len(b)]) if len(b) < 32 else bytes([0xd9, len(b)])) + b
+
+
 def click(meshcat, button):
     """Presses a Meshcat button as a browser would (a msgpack'ed websocket message
     {"type": "button", "name": button})."""
-    def mp_str(s):
-        b = s.encode()
-        return (bytes([0xa0 | len(b)]) if len(b) < 32 else bytes([0xd9, len(b)])) + b
-    meshcat._InjectWebsocketMessage(bytes([0x82]) + mp_str("type") + mp_str("button")
-                                    + mp_str("name") + mp_str(button))
+    meshcat._InjectWebsocketMessage(bytes([0x82]) + _mp_str("type") + _mp_str("button")
+                                    + _mp_str("name") + _mp_str(button))
+
+
+def slide(meshcat, slider, value):
+    """Moves a Meshcat slider as a browser would ({"type": "slider", "name", "value"})."""
+    meshcat._InjectWebsocketMessage(
+        bytes([0x83]) + _mp_str("type") + _mp_str("slider") + _mp_str("name")
+        + _mp_str(slider) + _mp_str("value") + b"\xcb" + struct.pack(">d", value))
 
 
 class FsmRig:
@@ -80,7 +90,7 @@ class FsmRig:
 
     def __init__(self, events=(), *, skills=None, safety=None, initial_skill="balance",
                  upper_body_enabled=True, base_enabled=True, period=PERIOD, meshcat=None,
-                 disturbances=None):
+                 disturbances=None, sliders=False):
         b = DiagramBuilder()
         skills = builtin_skills() if skills is None else skills
         self.period = period
@@ -92,6 +102,9 @@ class FsmRig:
         b.Connect(self.source.get_output_port(), self.fsm.GetInputPort("operator_events"))
         b.ExportInput(self.fsm.GetInputPort("task_status"), "task_status")
         b.ExportInput(self.fsm.GetInputPort("estimated_state"), "estimated_state")
+        if sliders:
+            from dreamer_drake.scenario.meshcat_overlay import GainSliders
+            b.AddNamedSystem("gain_sliders", GainSliders(meshcat, self.fsm))
         self.disturbances = None
         if disturbances is not None:
             from dreamer_drake.scenario.disturbances import Disturbances
@@ -481,3 +494,21 @@ def test_every_skill_and_task_parameter_is_listed_and_set_by_name():
         fsm.SetParameter("kinesthetic.com.ki", 1.0)
     with pytest.raises(ValueError, match=">= 0"):
         fsm.SetParameter("kinesthetic.com.kp", -1.0)
+
+
+def test_gain_slider_in_meshcat_sets_the_gain_while_running():
+    """A moved Meshcat slider (GainSliders, polled every 0.1 s) sets that task parameter
+    in every skill that has the task, and nothing else."""
+    from pydrake.geometry import Meshcat
+    meshcat = Meshcat()
+    rig = FsmRig([], meshcat=meshcat, sliders=True, initial_skill="kinesthetic")
+    assert "hand_base.kp" in meshcat.GetSliderNames(), meshcat.GetSliderNames()
+    before = rig.fsm.Parameters()
+    rig.AdvanceTo(0.05)
+    slide(meshcat, "hand_base.kp", 250.0)
+    rig.AdvanceTo(0.25)
+    assert rig.skill().task("hand_base").kp == 250.0
+    after = rig.fsm.Parameters()
+    changed = {k for k in after if not np.array_equal(np.asarray(after[k], dtype=object),
+                                                      np.asarray(before[k], dtype=object))}
+    assert changed == {k for k in before if k.endswith(".hand_base.kp")}, changed
