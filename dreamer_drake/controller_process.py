@@ -213,6 +213,7 @@ def main(args) -> int:
     from dreamer_drake.hardware.loopback import hardware_config_for
     from dreamer_drake.hardware.realtime import (
         PacedLoop, StatusSchedule, WallSchedule, install_stop_handlers, limit_blas_threads,
+        quiet_garbage_collector,
         summary_us)
     limit_blas_threads(1)
     url = args.lcm_url or DEFAULT_LCM_URL
@@ -262,6 +263,7 @@ def main(args) -> int:
     loop = PacedLoop(simulator, lcm, hw_config.status_period, schedule=schedule,
                      publish_offset=hw_config.publish_offset, on_tick=watch.OnTick)
     install_stop_handlers(loop)
+    quiet_garbage_collector()
     try:
         stats = loop.Run(T)
     finally:
@@ -283,6 +285,8 @@ def main(args) -> int:
         "statuses_missed": link.missed, "commands": watch.commands,
         "damp_commands": watch.damp_commands, "trip_times_s": list(link.trip_times),
         "recover_times_s": list(link.recover_times),
+        "last_valid_status_time_s": None if math.isnan(link.last_valid_time)
+        else link.last_valid_time, "final_link_state": link.state,
         "command_time_median_us": cmd["median_us"], "command_time_p99_us": cmd["p99_us"],
         "command_time_max_us": cmd["max_us"],
         "controller_period_s": scenario.controller_period,

@@ -213,7 +213,8 @@ def main(args) -> int:
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     from dreamer_drake.hardware.loopback import set_standing
     from dreamer_drake.hardware.realtime import (
-        PacedLoop, WallSchedule, install_stop_handlers, limit_blas_threads, summary_us)
+        PacedLoop, WallSchedule, install_stop_handlers, limit_blas_threads,
+        quiet_garbage_collector, summary_us)
     from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig
     from dreamer_drake.scenario.metrics import compute_metrics
     from dreamer_drake.scenario.metrics_probe import SIGNAL
@@ -278,6 +279,7 @@ def main(args) -> int:
                      schedule=WallSchedule(rate=args.realtime_rate),
                      publish_offset=link_config.publish_offset, on_tick=watch.OnTick)
     install_stop_handlers(loop)
+    quiet_garbage_collector()
     stats = loop.Run(T)
     wall = stats.wall_end - stats.wall_start
     log = parts["signal_log"].FindLog(context)

@@ -25,8 +25,12 @@ Two schedules say when a tick is due:
                   ahead (its estimator would integrate time the robot did not live).
                   When the statuses stop, it goes on at the rate after `grace`: its
                   watchdog trips watchdog_timeout + grace after the last status.
+                  At the start, until the robot's clock first advances (a robot
+                  that waits for the first command repeats its first sample), it
+                  waits up to `start_wait` instead of `grace`: the controller's clock
+                  starts with the robot's.
 
-Also here: limit_blas_threads (the BLAS thread pools of numpy and scipy spin on every
+Also here: quiet_garbage_collector (the full collections' pauses), limit_blas_threads (the BLAS thread pools of numpy and scipy spin on every
 small matrix product and starve the other process on a 2-core machine: the
 controller tick is ~7x slower with them), and small statistics helpers.
 """
@@ -175,18 +179,21 @@ class StatusSchedule:
     robot time = utime * 1e-6 - time_offset is the controller's time."""
 
     def __init__(self, tick: float, rate: float = 1.0, grace: float = 0.005,
-                 time_offset: float = 0.0):
+                 time_offset: float = 0.0, start_wait: float = 2.0):
         self.tick = float(tick)
         self.rate = float(rate)
         self.grace = float(grace)
+        self.start_wait = float(start_wait)
         self.time_offset = float(time_offset)
         self.newest = None  # robot time of the newest status (controller clock)
         self.arrival = None  # its arrival (perf_counter)
+        self.started = False  # the robot's clock has advanced once
         self.wall = WallSchedule(rate, max_lag=math.inf)
 
     def OnStatus(self, utime: int, arrival: float) -> None:
         t = utime * 1e-6 - self.time_offset
         if self.newest is None or t > self.newest + 1e-9:
+            self.started = self.newest is not None
             self.newest, self.arrival = t, arrival
 
     def Start(self, t_start: float, t_first: float) -> None:
@@ -198,7 +205,8 @@ class StatusSchedule:
         needed = t_j - self.tick
         if self.newest >= needed - 1e-9:
             return self.arrival, True
-        return self.arrival + (needed - self.newest) / self.rate + self.grace, False
+        wait = self.grace if self.started else self.start_wait
+        return self.arrival + (needed - self.newest) / self.rate + wait, False
 
     def Late(self, lateness: float, stats: LoopStats) -> float:
         return lateness
@@ -281,6 +289,15 @@ class PacedLoop:
         s.wall_end = time.perf_counter()
         s.sim_end = sim.get_context().get_time()
         return s
+
+
+def quiet_garbage_collector() -> None:
+    """Before a real-time loop: collect once and freeze what exists (the diagram, the
+    models, pydrake), so that later full collections do not walk it (they took tens
+    of ms: a missed watchdog)."""
+    import gc
+    gc.collect()
+    gc.freeze()
 
 
 def install_stop_handlers(loop: PacedLoop):
