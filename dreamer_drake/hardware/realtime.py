@@ -188,6 +188,7 @@ class StatusSchedule:
         self.newest = None  # robot time of the newest status (controller clock)
         self.arrival = None  # its arrival (perf_counter)
         self.started = False  # the robot's clock has advanced once
+        self._arrivals = ArrivalLog()  # by the robot's tick index
         self.wall = WallSchedule(rate, max_lag=math.inf)
 
     def OnStatus(self, utime: int, arrival: float) -> None:
@@ -195,6 +196,7 @@ class StatusSchedule:
         if self.newest is None or t > self.newest + 1e-9:
             self.started = self.newest is not None
             self.newest, self.arrival = t, arrival
+            self._arrivals.put(int(math.floor(t / self.tick + 0.5)), arrival)
 
     def Start(self, t_start: float, t_first: float) -> None:
         self.wall.Start(t_start, t_first)
@@ -204,7 +206,10 @@ class StatusSchedule:
             return self.wall.Due(j, t_j)
         needed = t_j - self.tick
         if self.newest >= needed - 1e-9:
-            return self.arrival, True
+            # Due when the status it needs arrived (the tick's lateness is then how
+            # long that status waited: it grows when the controller lags the robot).
+            arrived = self._arrivals.get(j - 1)
+            return (self.arrival if arrived is None else arrived), True
         wait = self.grace if self.started else self.start_wait
         return self.arrival + (needed - self.newest) / self.rate + wait, False
 
