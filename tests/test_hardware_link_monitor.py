@@ -1,0 +1,49 @@
+"""link-status's counting (LinkStats), fed message bytes and arrival times."""
+
+import numpy as np
+
+from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN
+from dreamer_drake.hardware.link_monitor import LinkStats, format_report
+from dreamer_drake.hardware.messages import command_from_torques, status_from_bundle
+
+
+def status(seq, mode=MODE_RUN):
+    return status_from_bundle(np.zeros(46), utime=seq * 1000, sequence=seq, mode=mode,
+                              last_command_sequence=seq // 5).encode()
+
+
+def command(seq, status_seq, mode=MODE_RUN):
+    return command_from_torques(np.zeros(12), utime=seq * 5000, sequence=seq,
+                                status_sequence=status_seq, mode=mode).encode()
+
+
+def test_rates_latency_drops_and_watchdogs():
+    s = LinkStats()
+    t = 0.0
+    for k in range(1, 1001):  # 1 s: 1 kHz statuses (every 10th lost), 200 Hz commands
+        t = k * 1e-3
+        if k % 10:
+            s.OnStatus(status(k), t)
+        if k % 5 == 0:
+            s.OnCommand(command(k // 5, k - 1), t + 0.0007)
+    r = s.Report(t + 0.001, 1.0)
+    assert r["status_missed"] == 99  # the last one lost is not known yet
+    assert abs(r["status_rate_hz"] - 900) < 1 and abs(r["command_rate_hz"] - 200) < 1
+    # Commands answer status k-1, which arrived 1 ms before k; sent 0.7 ms after k.
+    # (Every 10th answered status was lost: those have no arrival.)
+    assert abs(r["latency_median_us"] - 1700) < 1
+    assert r["link"] == "up" and r["robot_watchdog"] == "ok"
+    assert r["controller_watchdog"] == "ok" and r["robot_mode"] == "run"
+    # The controller damps while statuses still flow: its watchdog tripped.
+    s.OnStatus(status(1001), t + 0.002)
+    s.OnCommand(command(201, -1, MODE_DAMP), t + 0.003)
+    r = s.Report(t + 0.004, 0.003)
+    assert r["controller_watchdog"] == "tripped" and r["command_mode"] == "damp"
+    # Commands stop, the robot damps on its own: its watchdog tripped.
+    s.OnStatus(status(1100, MODE_DAMP), t + 0.1)
+    r = s.Report(t + 0.1005, 0.1)
+    assert r["robot_watchdog"] == "tripped" and r["robot_mode"] == "damp"
+    # Nothing for 50 ms: the link is down.
+    r = s.Report(t + 0.2, 0.1)
+    assert r["link"] == "down"
+    assert "link down" in format_report(1.0, r)
