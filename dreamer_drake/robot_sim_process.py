@@ -9,6 +9,12 @@ Start-up: the physics waits (the robot held at its initial pose, the initial sam
 published every plant period) until the first valid MODE_RUN command arrives
 (--wait-timeout), then runs from t = 0 for --duration (default the scenario's).
 
+Pacing: the wall clock at --realtime-rate; but on a machine too slow to run both
+processes in real time, it does not run more than --max-lead-ms (default 25) ahead of
+the controller's newest command (it waits for it, at most 20 ms after that command
+arrived): the controller, which follows the robot's clock, would otherwise fall behind
+for good. --max-lead-ms 0 never waits, as a real robot.
+
 Its own watchdog (the motor server's): no valid command for --watchdog-ms (default
 50) -> joint damping on every motor for --damp-s (default 2) -> motors off (latched).
 Mode changes are printed and reported. It stops early if the robot falls (base tilt
@@ -50,6 +56,10 @@ def add_arguments(parser):
                         help="clock rate against the wall clock (default 1)")
     parser.add_argument("--status-channel", default=None, help="default DREAMER_STATUS")
     parser.add_argument("--command-channel", default=None, help="default DREAMER_COMMAND")
+    parser.add_argument("--max-lead-ms", type=float, default=25.0,
+                        help="rehearsal on a slow machine: do not run more than this far "
+                        "ahead of the newest command (waiting at most 20 ms for it; "
+                        "0: never wait, as a real robot; default 25)")
     parser.add_argument("--quiet", action="store_true", help="no periodic status line")
 
 
@@ -69,6 +79,8 @@ def _check(args):
         raise UsageError(f"--damp-s: must be >= 0, got {args.damp_s}")
     if not (args.wait_timeout >= 0):
         raise UsageError(f"--wait-timeout: must be >= 0 s, got {args.wait_timeout}")
+    if not (args.max_lead_ms >= 0 and math.isfinite(args.max_lead_ms)):
+        raise UsageError(f"--max-lead-ms: must be >= 0, got {args.max_lead_ms}")
     if not (0 < args.realtime_rate <= 10):
         raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
     return scenario
@@ -129,6 +141,7 @@ class _Watch:
         self.window = []
         self.latest_command = None
         self.counting = False
+        self.schedule = None  # a LeadSchedule to feed
         self.quiet = quiet
         self.print_every = print_every
         self._next_print = time.perf_counter() + print_every
@@ -140,7 +153,9 @@ class _Watch:
             now = time.perf_counter()
             self.latest_command = data
             if self.counting:
-                _, _, status_seq = peek_command(data)
+                utime, _, status_seq = peek_command(data)
+                if self.schedule is not None:
+                    self.schedule.OnCommand(utime, now)
                 sent = self.published.get(status_seq)
                 if sent is not None:
                     self.roundtrip.append(now - sent)
@@ -213,7 +228,7 @@ def main(args) -> int:
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     from dreamer_drake.hardware.loopback import set_standing
     from dreamer_drake.hardware.realtime import (
-        PacedLoop, WallSchedule, install_stop_handlers, limit_blas_threads,
+        LeadSchedule, PacedLoop, install_stop_handlers, limit_blas_threads,
         quiet_garbage_collector, summary_us)
     from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig
     from dreamer_drake.scenario.metrics import compute_metrics
@@ -269,14 +284,18 @@ def main(args) -> int:
               f"{url} within {args.wait_timeout:g} s", file=sys.stderr)
         return 3
     robot_lcm.SetSequenceOffset(context, frozen)
-    robot_lcm.ReceiveNow(context)
+    schedule = LeadSchedule(rate=args.realtime_rate, max_lead=args.max_lead_ms / 1e3)
+    from dreamer_drake.hardware.messages import peek_command
+    schedule.OnCommand(peek_command(watch.latest_command)[0], time.perf_counter())
+    watch.schedule = schedule
     watch.counting = True
+    robot_lcm.ReceiveNow(context)
     print(f"[robot-sim] first command: running {scenario.name or args.scenario} "
           f"(watchdog {args.watchdog_ms:g} ms, damping {args.damp_s:g} s then off)",
           file=sys.stderr, flush=True)
     T = scenario.duration if args.duration is None else args.duration
     loop = PacedLoop(simulator, lcm, robot_lcm.plant_period,
-                     schedule=WallSchedule(rate=args.realtime_rate),
+                     schedule=schedule,
                      publish_offset=link_config.publish_offset, on_tick=watch.OnTick)
     install_stop_handlers(loop)
     quiet_garbage_collector()
@@ -305,6 +324,7 @@ def main(args) -> int:
         "watchdog_timeout_s": link_config.watchdog_timeout,
         "damp_duration_s": link_config.damp_duration,
         "plant_period_s": robot_lcm.plant_period, "lcm_url": url,
+        "max_lead_s": args.max_lead_ms / 1e3,
     })
     metrics.update({f"loop_{k}": v for k, v in stats.Summary().items()})
     if metrics["fell"]:

@@ -11,10 +11,18 @@ set_target_realtime_rate, sleeps without pumping LCM, so a status arriving durin
 sleep would wait one more tick; and it cannot say which ticks were late.)
 
 Two schedules say when a tick is due:
-  WallSchedule    t0 + (t_j - t_start) / rate: the robot-sim, and the controller
-                  with --clock wall. When the loop is more than max_lag behind (a
-                  stall: the process was not scheduled) it gives that time up instead
-                  of racing through it (counted as slips).
+  WallSchedule    t0 + (t_j - t_start) / rate: the controller with --clock wall.
+                  When the loop is more than max_lag behind (a stall: the process was
+                  not scheduled) it gives that time up instead of racing through it
+                  (counted as slips).
+  LeadSchedule    the robot-sim: the wall schedule, except that the simulated robot
+                  does not run more than max_lead ahead of the newest command's tick
+                  (a real robot would; but when this machine cannot run both
+                  processes in real time, the controller would fall behind for good,
+                  its estimator integrating time the robot did not live): then it
+                  waits for the controller, at most `patience` after the newest
+                  command arrived (a dead controller does not stop the robot's clock;
+                  its watchdog then trips in robot time). max_lead 0: never waits.
   StatusSchedule  the controller's default (--clock status): tick j is due as soon as
                   the robot's status of the sample it reads has arrived (robot time
                   t_j - tick, the direct diagram's timing), or else at the time that
@@ -119,7 +127,8 @@ class LoopStats:
     slips: int = 0  # stalls longer than max_lag given up (wall schedule)
     slipped_time: float = 0.0  # s of wall time given up
     late_starts: int = 0  # ticks that started more than one tick late
-    deadline_ticks: int = 0  # status schedule: ticks that did not get their status
+    deadline_ticks: int = 0  # ticks that did not get what they wait for (status
+    # schedule: their status; lead schedule: the controller keeping up)
     start_lateness: list = field(default_factory=list)  # s, per tick, after its due time
     advance_time: list = field(default_factory=list)  # s, per tick (AdvanceTo's duration)
     wall_start: float = 0.0
@@ -148,6 +157,12 @@ class LoopStats:
                 "tick_time_max_us": adv["max_us"], "stopped_by": self.stopped_by}
 
 
+# What a tick waits for (the second value of a schedule's Due).
+NOW = "now"  # nothing: it is due at once
+TIME = "time"  # the wall clock only
+MESSAGE = "message"  # a message, until the due time
+
+
 class WallSchedule:
     """Tick j is due at wall0 + (t_j - t_start) / rate."""
 
@@ -161,17 +176,45 @@ class WallSchedule:
         self.t_start = t_start
         self.wall0 = time.perf_counter() - (t_first - t_start) / self.rate
 
-    def Due(self, j: int, t_j: float):
-        """(due wall time, True if the tick has what it waits for)."""
-        return self.wall0 + (t_j - self.t_start) / self.rate, False
+    def WallDue(self, t_j: float) -> float:
+        return self.wall0 + (t_j - self.t_start) / self.rate
 
-    def Late(self, lateness: float, stats: LoopStats) -> float:
+    def Due(self, j: int, t_j: float):
+        """(due wall time, what the tick waits for: NOW, TIME or MESSAGE)."""
+        return self.WallDue(t_j), TIME
+
+    def Late(self, begin: float, due: float, t_j: float, stats: LoopStats) -> float:
+        """The tick's lateness (s); gives up a stall longer than max_lag."""
+        lateness = begin - self.WallDue(t_j)
         if lateness > self.max_lag:
             self.wall0 += lateness
             stats.slips += 1
             stats.slipped_time += lateness
             return 0.0
         return lateness
+
+
+class LeadSchedule(WallSchedule):
+    """See the module docstring. Feed it every command's (utime, arrival)."""
+
+    def __init__(self, rate: float = 1.0, max_lag: float = 0.1, max_lead: float = 0.025,
+                 patience: float = 0.020):
+        super().__init__(rate, max_lag)
+        self.max_lead = float(max_lead)
+        self.patience = float(patience)
+        self.newest = None
+        self.arrival = None
+
+    def OnCommand(self, utime: int, arrival: float) -> None:
+        t = utime * 1e-6
+        if self.newest is None or t > self.newest:
+            self.newest, self.arrival = t, arrival
+
+    def Due(self, j: int, t_j: float):
+        due = self.WallDue(t_j)
+        if self.max_lead <= 0 or self.newest is None or t_j - self.newest <= self.max_lead:
+            return due, TIME
+        return max(due, self.arrival + self.patience), MESSAGE
 
 
 class StatusSchedule:
@@ -208,13 +251,13 @@ class StatusSchedule:
         if self.newest >= needed - 1e-9:
             # Due when the status it needs arrived (the tick's lateness is then how
             # long that status waited: it grows when the controller lags the robot).
-            arrived = self._arrivals.get(j - 1)
-            return (self.arrival if arrived is None else arrived), True
+            arrived = self._arrivals.get(int(math.floor(needed / self.tick + 0.5)))
+            return (self.arrival if arrived is None else arrived), NOW
         wait = self.grace if self.started else self.start_wait
-        return self.arrival + (needed - self.newest) / self.rate + wait, False
+        return self.arrival + (needed - self.newest) / self.rate + wait, MESSAGE
 
-    def Late(self, lateness: float, stats: LoopStats) -> float:
-        return lateness
+    def Late(self, begin: float, due: float, t_j: float, stats: LoopStats) -> float:
+        return begin - due
 
 
 class PacedLoop:
@@ -237,16 +280,16 @@ class PacedLoop:
 
     def Wait(self, j: int, t_j: float):
         """Handles LCM until tick j is due (at least once: what came during the last
-        tick); returns (due time, had what it waited for)."""
+        tick); returns (due time, what it was waiting for when it became due)."""
         self.lcm.HandleSubscriptions(0)
         while True:
-            due, ready = self.schedule.Due(j, t_j)
+            due, kind = self.schedule.Due(j, t_j)
             remaining = due - time.perf_counter()
-            if ready or remaining <= 0:
-                return due, ready
+            if kind == NOW or remaining <= 0:
+                return due, kind
             if remaining > 0.0012:
                 self.lcm.HandleSubscriptions(max(1, int((remaining - 0.0002) * 1000)))
-            elif isinstance(self.schedule, StatusSchedule):
+            elif kind == MESSAGE:
                 self.lcm.HandleSubscriptions(1)
             else:
                 time.sleep(remaining)
@@ -263,16 +306,15 @@ class PacedLoop:
         s.wall_start = time.perf_counter()
         s.sim_start = t_start
         s.stopped_by = "duration"
-        status_schedule = isinstance(self.schedule, StatusSchedule)
         while not self.stop_requested:
             t_j = j * self.tick
             if t_j > t_end + 1e-9:
                 break
-            due, ready = self.Wait(j, t_j)
+            due, kind = self.Wait(j, t_j)
             begin = time.perf_counter()
-            lateness = self.schedule.Late(begin - due, s)
-            if status_schedule and not ready:
+            if kind == MESSAGE:
                 s.deadline_ticks += 1
+            lateness = self.schedule.Late(begin, due, t_j, s)
             if lateness > self.tick:
                 s.late_starts += 1
             status = sim.AdvanceTo(t_j + self.offset)
