@@ -54,13 +54,14 @@ def runs(tmp_path_factory):
 def test_same_trajectory_as_the_direct_diagram(runs):
     direct, lcm = runs
     assert not direct.metrics["fell"] and not lcm.metrics["fell"]
-    # run.py advances in chunks and stops a hair before 3 s (one log sample fewer).
-    n = min(len(lcm.times), len(direct.times))
-    assert n >= round(DURATION / 0.01) and abs(len(lcm.times) - len(direct.times)) <= 1
-    np.testing.assert_array_equal(lcm.times[:n], direct.times[:n])
+    assert len(direct.times) >= round(DURATION / 0.01)
+    np.testing.assert_array_equal(lcm.times, direct.times)
     for k, name in enumerate(SIGNALS):
-        np.testing.assert_array_equal(lcm.signals[k, :n], direct.signals[k, :n], err_msg=name)
-    np.testing.assert_array_equal(lcm.torques[:, :n], direct.torques[:, :n])
+        np.testing.assert_array_equal(lcm.signals[k], direct.signals[k], err_msg=name)
+    np.testing.assert_array_equal(lcm.torques, direct.torques)
+    for key in ("com_error_max_m", "com_error_rms_m", "tilt_max_deg", "base_speed_max_mps",
+                "wheel_slip_max_mps", "posture_error_final_rad", "sim_time_s"):
+        assert lcm.metrics[key] == direct.metrics[key], key
     # The motion is not trivial: the push moved the CoM, the motors worked.
     assert np.max(np.abs(lcm.applied)) > 1.0
     assert direct.metrics["com_error_max_m"] > 0.003

@@ -182,7 +182,15 @@ def run_loopback(scenario, duration=None, lcm=None, hw_config=None,
     parts["robot_lcm"].SetSequenceOffset(context, 1)
     parts["hw"].ReceiveNow(context)
     T = scenario.duration if duration is None else duration
-    simulator.AdvanceTo(T)
+    # Advanced in the chunks scenario/run.py uses, so that both logs end at the same
+    # sample (its chunks add up to a hair under T).
+    step = max(0.05, min(0.5, T / 100))
+    t = 0.0
+    while t < T - 1e-9:
+        t = min(T, t + step)
+        status = simulator.AdvanceTo(t)
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            break
     wall = time.perf_counter() - wall0
     log = parts["signal_log"].FindLog(context)
     tlog = parts["torque_log"].FindLog(context)
