@@ -51,6 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    # One BLAS thread: our matrices are small and OpenBLAS's thread pool slows the
+    # closed loop several times over on a loaded 2-core machine.
+    from dreamer_drake.hardware.realtime import limit_blas_threads
+    limit_blas_threads(1)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
