@@ -118,7 +118,30 @@ def plant_realtime_factor(roller_count: int, sim_seconds: float = 1.0) -> float:
     return sim_seconds / (time.perf_counter() - t0)
 
 
-def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dict:
+def scenario_realtime_factors(seconds: float = 2.0) -> dict:
+    """Real-time factor of every scenario of diagrams/, first `seconds` of simulated
+    time, Meshcat off and on (a Meshcat server in this process, no browser)."""
+    from pathlib import Path
+    from pydrake.geometry import Meshcat
+    from dreamer_drake.scenario.run import run
+    from dreamer_drake.scenario.scenario import load_scenario
+    out = {}
+    meshcat = Meshcat()
+    for path in sorted((Path(__file__).resolve().parents[1] / "diagrams").glob("*.yaml")):
+        scenario = load_scenario(path)
+        row = {}
+        for label, mc in (("meshcat_off", None), ("meshcat_on", meshcat)):
+            r = run(scenario=scenario, meshcat=mc, duration=min(seconds, scenario.duration),
+                    progress=False)
+            row[label] = r.metrics["realtime_factor"]
+            if mc is not None:
+                mc.Delete()
+        out[path.stem] = row
+    return out
+
+
+def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
+                  scenarios: bool = False) -> dict:
     ticks = 300 if quick else ticks
     model = ControlModel()
     control = WholeBodyControl(model)
@@ -161,6 +184,8 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
         result.update(odometry_figures())
     except ImportError as e:  # the estimator package is part of the install
         result["estimator_error"] = str(e)
+    if scenarios:
+        result["scenario_realtime_factor"] = scenario_realtime_factors(0.5 if quick else 2.0)
     _print(result)
     if json_path:
         with open(json_path, "w") as f:
@@ -189,6 +214,9 @@ def _print(r):
         print(f"  {n} DoF: median {row['median_us']:.0f} us")
     for n, rtf in r["plant_realtime_factor_by_roller_count"].items():
         print(f"simulated plant, {n} rollers per wheel, zero torques: real-time x{rtf:.2f}")
+    for name, row in r.get("scenario_realtime_factor", {}).items():
+        print(f"scenario {name:28s} real-time x{row['meshcat_off']:.2f} (Meshcat off), "
+              f"x{row['meshcat_on']:.2f} (on)")
     for key in ("estimator_tick_median_us", "estimator_tick_p99_us",
                 "odometry_position_error_pct", "odometry_heading_error_deg"):
         if key in r:

@@ -7,11 +7,14 @@ def add_arguments(parser):
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON")
     parser.add_argument("--ticks", type=int, default=2000, help="controller ticks timed")
     parser.add_argument("--quick", action="store_true", help="few ticks (a smoke run)")
+    parser.add_argument("--scenarios", action="store_true",
+                        help="also the real-time factor of every scenario, Meshcat off and on")
 
 
 def main(args) -> int:
     if args.ticks < 100:
         raise UsageError(f"--ticks: at least 100, got {args.ticks}")
     from dreamer_drake.benchmark import run_benchmark
-    run_benchmark(ticks=args.ticks, json_path=args.json, quick=args.quick)
+    run_benchmark(ticks=args.ticks, json_path=args.json, quick=args.quick,
+                  scenarios=args.scenarios)
     return 0
