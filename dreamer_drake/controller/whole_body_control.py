@@ -53,6 +53,12 @@ class ControlStatus:
     saturated: bool = False  # the torque limiter acted
     clipped: bool = False  # even the first level alone exceeded the limits
 
+    def __deepcopy__(self, memo):
+        # A status is made fresh every tick and never changed after it is published,
+        # so the copies Drake makes of abstract state values can share it (a deep copy
+        # costs ~40 us a tick).
+        return self
+
     def level(self, name: str) -> LevelStatus:
         for s in self.levels:
             if s.name == name:
