@@ -19,6 +19,8 @@ from dreamer_drake.controller.whole_body_controller import WholeBodyController
 from dreamer_drake.skills.skill_fsm import SafetyConfig, SkillFSM
 
 STATE_SOURCES = ("estimator", "true_state")
+# WholeBodyControl settings reachable by name ('controller.<name>').
+CONTROLLER_PARAMETERS = ("wheel_damping", "projector_filter_tau", "apply_torque_limits")
 
 
 class ControllerSystem(Diagram):
@@ -67,3 +69,28 @@ class ControllerSystem(Diagram):
         b.ExportOutput(f.GetOutputPort("skill"), "skill")
         b.BuildInto(self)
         self.set_name("controller_system")
+
+    def Parameters(self) -> dict:
+        """Every run-time parameter by name: 'skill.task.param', 'skill.posture_law'
+        (the state machine's skills) and 'controller.<setting>'."""
+        out = self.fsm.Parameters()
+        control = self.controller.control
+        out.update({f"controller.{k}": getattr(control, k) for k in CONTROLLER_PARAMETERS})
+        return out
+
+    def SetParameter(self, key: str, value) -> None:
+        """Set a parameter of Parameters() while running (from the next tick)."""
+        if key.startswith("controller."):
+            name = key.split(".", 1)[1]
+            if name not in CONTROLLER_PARAMETERS:
+                raise KeyError(f"unknown controller parameter '{name}'; parameters are "
+                               f"{list(CONTROLLER_PARAMETERS)}")
+            if name == "apply_torque_limits":
+                value = bool(value)
+            else:
+                value = float(value)
+                if not value >= 0:
+                    raise ValueError(f"controller.{name} must be >= 0, got {value}")
+            setattr(self.controller.control, name, value)
+            return
+        self.fsm.SetParameter(key, value)

@@ -59,12 +59,21 @@ class Skill:
         return tasks[name]
 
     def Parameters(self) -> dict:
-        """'task.param' -> value, for every task parameter of the skill."""
-        return {f"{t}.{k}": v for t, task in self.tasks().items()
-                for k, v in task.Parameters().items()}
+        """'task.param' -> value for every task parameter, and the skill's own
+        'posture_law'."""
+        out = {f"{t}.{k}": v for t, task in self.tasks().items()
+               for k, v in task.Parameters().items()}
+        out["posture_law"] = self.posture_law
+        return out
 
     def SetParameter(self, key: str, value) -> None:
-        """Set 'task.param' (e.g. 'com.kp') at run time."""
+        """Set 'task.param' (e.g. 'com.kp') or 'posture_law' at run time."""
+        if key == "posture_law":
+            if value not in POSTURE_LAWS:
+                raise ValueError(f"skill '{self.name}': posture_law '{value}' unknown, "
+                                 f"allowed {list(POSTURE_LAWS)}")
+            self.posture_law = value
+            return
         if "." not in key:
             raise KeyError(f"skill '{self.name}': parameter '{key}' must be 'task.param'")
         task, param = key.split(".", 1)
