@@ -16,6 +16,8 @@ bias acceleration of the material point at c. With ȧ = ω x a:
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
@@ -38,7 +40,7 @@ class WheelContactKinematics:
 
 
 def _unit(x, what):
-    norm = np.linalg.norm(x)
+    norm = math.sqrt(float(x @ x))
     if not norm > 1e-9:
         raise ValueError(f"degenerate wheel contact geometry: {what} has zero length")
     return x / norm, norm
@@ -62,13 +64,14 @@ class WheelContactPoint:
         R_WF = X_WF.rotation().matrix()
         C = X_WF.translation()
         a = R_WF[:, 2]
-        n, _ = _unit(np.asarray(normal, float), "terrain normal")
+        n, _ = _unit(normal, "terrain normal")
         s = n - (n @ a) * a
         c_hat, s_norm = _unit(s, "normal projected on the wheel plane (axle parallel to the normal)")
         w = cross(a, n)
         u, w_norm = _unit(w, "axle x normal")
         c = C - self.radius * c_hat
-        p_F = np.column_stack([np.zeros(3), R_WF.T @ (c - C)])  # centre, contact in F
+        p_F = np.zeros((3, 2))  # columns: the centre and the contact point, in F
+        p_F[:, 1] = R_WF.T @ (c - C)
         J = plant.CalcJacobianTranslationalVelocity(
             context, JacobianWrtVariable.kV, F, p_F, W, W)  # (6, nv): rows C then c
         bias = plant.CalcBiasTranslationalAcceleration(

@@ -20,24 +20,25 @@ with a relative threshold, which keeps N_c a projector and lambda_c finite.
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 RELATIVE_RANK_TOL = 1e-10
 
 
 def pinv_psd(S: np.ndarray, rel_tol: float = RELATIVE_RANK_TOL):
     """Pseudo-inverse of a symmetric positive semi-definite matrix and its rank: the
-    eigenvalues below rel_tol * the largest are treated as zero. Fast path: when the
-    Cholesky factor S = L L^T proves the condition number below 1/rel_tol
-    (lambda_max <= trace S, 1/lambda_min <= |L^-1|_F^2), the plain inverse is exact."""
+    eigenvalues below rel_tol * the largest are treated as zero. Fast path: when S is
+    positive definite (a Cholesky factor exists) and its inverse proves the condition
+    number below 1/rel_tol (lambda_max <= trace S, 1/lambda_min <= trace S^-1), the
+    plain inverse is exact. (numpy's inv is ~10x cheaper here than scipy's triangular
+    solve, whose argument checks dominate at this size.)"""
     if S.size == 0:
         return S.copy(), 0
     S = 0.5 * (S + S.T)
     try:
-        L = np.linalg.cholesky(S)
-        L_inv = scipy.linalg.solve_triangular(L, np.eye(S.shape[0]), lower=True)
-        if np.trace(S) * np.sum(L_inv * L_inv) * rel_tol < 1.0:
-            return L_inv.T @ L_inv, S.shape[0]
+        np.linalg.cholesky(S)
+        S_inv = np.linalg.inv(S)
+        if np.trace(S) * np.trace(S_inv) * rel_tol < 1.0:
+            return 0.5 * (S_inv + S_inv.T), S.shape[0]
     except np.linalg.LinAlgError:
         pass
     w, V = np.linalg.eigh(S)
@@ -84,9 +85,9 @@ def CalcConstrainedDynamics(plant, context, U, J_c, Jdot_c_v) -> ConstrainedDyna
     b = plant.CalcBiasTerm(context)
     g = -plant.CalcGravityGeneralizedForces(context)
     nv = A.shape[0]
-    L = np.linalg.cholesky(A)
-    L_inv = scipy.linalg.solve_triangular(L, np.eye(nv), lower=True)
-    A_inv = L_inv.T @ L_inv
+    np.linalg.cholesky(A)  # raises if the mass matrix is not positive definite
+    A_inv = np.linalg.inv(A)
+    A_inv = 0.5 * (A_inv + A_inv.T)
     if J_c.shape[0]:
         Lambda_c, rank_c = pinv_psd(J_c @ A_inv @ J_c.T)
         Jbar_c = A_inv @ J_c.T @ Lambda_c
