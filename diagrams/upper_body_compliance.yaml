@@ -1,0 +1,35 @@
+# Upper-body compliance (paper Fig. 10): the hand touches four points on a table top
+# (z = 0.90 m, in front of the robot) in turn, dwelling on each, while the torso and the
+# forearm are pushed; the robot yields and then resumes. Pushes: 40 N backwards on the
+# thorax for 0.3 s at 4 s, 15 N sideways on the forearm for 0.3 s at 9 s, 40 N forwards
+# on the thorax for 0.3 s at 14 s. The "touch_points" skill: CoM > hand > base > posture.
+# The dwell at each point is a path side of zero length: vertices repeat.
+name: upper_body_compliance
+description: touching points on a table while pushed on the torso and forearm
+duration: 18.0
+state_source: estimator
+initial_skill: touch_points
+upper_body_enabled: true
+base_enabled: true
+skills:
+  - name: touch_points
+    levels:
+      - [{type: com, kp: 25, kd: 10, max_velocity: 0.1, max_acceleration: 1.0}]
+      - - type: hand_position
+          name: hand
+          kp: 100.0
+          kd: 20.0
+          path:
+            vertices: [[0.3265, -0.2164, 1.0146], [0.40, -0.25, 0.90], [0.40, -0.25, 0.90],
+                       [0.45, -0.12, 0.90], [0.45, -0.12, 0.90], [0.38, -0.05, 0.90],
+                       [0.38, -0.05, 0.90], [0.33, -0.18, 0.90], [0.33, -0.18, 0.90]]
+            side_time: 2.0
+            start_time: 0.5
+            laps: 1
+      - [{type: base, kp: 20.0, kd: 9.0}]
+      - [{type: posture, kp: 30.0, kd: 11.0}]
+disturbances:
+  pushes:
+    - {body: thorax_link, force: [-40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 4.0, duration: 0.3}
+    - {body: right_forearm_link, force: [0.0, 15.0, 0.0], point: [0.0, 0.0, 0.1], start_time: 9.0, duration: 0.3}
+    - {body: thorax_link, force: [40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 14.0, duration: 0.3}
