@@ -474,7 +474,10 @@ def test_every_skill_and_task_parameter_is_listed_and_set_by_name():
         for task in skill.tasks():
             for p in ("kp", "kd", "goal", "max_velocity", "max_acceleration", "svd_threshold"):
                 assert f"{name}.{task}.{p}" in params, (name, task, p)
-    assert len(params) == 6 * sum(len(s.tasks()) for s in fsm.skills.values())
+    # Six per task, and each skill's posture_law.
+    assert len(params) == 6 * sum(len(s.tasks()) for s in fsm.skills.values()) + len(fsm.skills)
+    for name in fsm.skills:
+        assert params[f"{name}.posture_law"] in ("weighted", "weighted_static", "projection")
     assert params["kinesthetic.com.kp"] == 25.0
     rig.AdvanceTo(0.01)
     # Set by name while running: the skill the controller reads has the new value.
