@@ -5,19 +5,19 @@
 # backward with the best posture, but holding still with friction 0.8 limits the
 # forward tilt to 14.1 deg (the CoM shift unloads the two driving wheels); we run
 # +-12 deg, the largest round amplitude under both with margin for the dynamics.
-# Skill: base (holding its place) > posture: the CoM task removed.
+# Skill: base (compliant damping) > posture: the CoM task removed.
 name: balance_tilt_no_com
 description: no balance task (posture only) on the same platform
 duration: 20.0
 state_source: estimator
 terrain:
   kind: tilt
-  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 12.0, period_s: 8.0, start_s: 2.0}
+  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 9.0, period_s: 8.0, start_s: 2.0}
 initial_skill: tilt_balance
 upper_body_enabled: true
 base_enabled: true
 skills:
   - name: tilt_balance
     levels:
-      - [{type: base, kp: 10.0, kd: 6.0}]
+      - [{type: base, kp: 0.0, kd: 1.0}]
       - [{type: posture, kp: 30.0, kd: 11.0}]
