@@ -3,8 +3,10 @@
 # towards the rear edge of the support triangle). Static limits of the model
 # (python -m dreamer_drake.analysis.tilt_limits): tipping 24.0 deg forward / 19.3 deg
 # backward with the best posture, but holding still with friction 0.8 limits the
-# forward tilt to 14.1 deg (the CoM shift unloads the two driving wheels); we run
-# +-12 deg, the largest round amplitude under both with margin for the dynamics.
+# forward tilt to 14.1 deg with the best posture and 10.6 deg (forward) / 10.2 deg
+# (backward) in the nominal posture the controller keeps (the CoM shift unloads the
+# two driving wheels). At +-12 deg the wheels slipped and the robot fell in both runs;
+# we run +-9 deg, under the nominal posture's limits with margin for the dynamics.
 # Skill: base (compliant damping) > posture: the CoM task removed.
 name: balance_tilt_no_com
 description: no balance task (posture only) on the same platform
