@@ -40,25 +40,13 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from pathlib import Path
 
 pytestmark = pytest.mark.slow
 
 URL = "udpm://239.255.76.67:7667?ttl=0"
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BALANCE_PUSH = """
-name: balance_push
-description: balance on flat ground, estimator in the loop, a 30 N push at 1 s
-duration: 10.0
-controller_period: 0.005
-state_source: estimator
-initial_skill: balance
-events:
-  - {kind: enable_upper_body, time: 0.3}
-  - {kind: enable_base, time: 0.3}
-disturbances:
-  pushes:
-    - {body: thorax_link, force: [30.0, 0.0, 0.0], point: [0.0, 0.0, 0.0], start_time: 1.0, duration: 0.2}
-"""
+BALANCE_PUSH = (Path(__file__).resolve().parents[1] / "diagrams" / "balance_push.yaml").read_text()
 ROBOT_WATCHDOG = 0.050
 PLANT_PERIOD = 0.001
 # Metrics of the cross-process run against the in-process run of the same scenario:

@@ -12,7 +12,11 @@ instant). Doubles cross LCM unchanged. A link that delayed, reordered, lost or
 rounded anything, or mapped a joint wrong, would change the trajectory.
 """
 
+from pathlib import Path
+import re
+
 import numpy as np
+
 import pytest
 
 from dreamer_drake.hardware.loopback import run_loopback
@@ -22,20 +26,8 @@ from dreamer_drake.scenario.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
 
-BALANCE_PUSH = """
-name: balance_push
-description: balance on flat ground, estimator in the loop, a 30 N push at 1 s
-duration: 3.0
-controller_period: 0.005
-state_source: estimator
-initial_skill: balance
-events:
-  - {kind: enable_upper_body, time: 0.3}
-  - {kind: enable_base, time: 0.3}
-disturbances:
-  pushes:
-    - {body: thorax_link, force: [30.0, 0.0, 0.0], point: [0.0, 0.0, 0.0], start_time: 1.0, duration: 0.2}
-"""
+BALANCE_PUSH = (Path(__file__).resolve().parents[1] / "diagrams" / "balance_push.yaml").read_text()
+BALANCE_PUSH = re.sub(r"^duration: .*$", "duration: 3.0", BALANCE_PUSH, flags=re.M)
 DURATION = 3.0
 
 

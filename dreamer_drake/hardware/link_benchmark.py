@@ -23,20 +23,8 @@ import uuid
 from pathlib import Path
 
 URL = "udpm://239.255.76.67:7667?ttl=0"
-BALANCE_PUSH_YAML = """
-name: balance_push
-description: balance on flat ground, estimator in the loop, a 30 N push at 1 s
-duration: 10.0
-controller_period: 0.005
-state_source: estimator
-initial_skill: balance
-events:
-  - {kind: enable_upper_body, time: 0.3}
-  - {kind: enable_base, time: 0.3}
-disturbances:
-  pushes:
-    - {body: thorax_link, force: [30.0, 0.0, 0.0], point: [0.0, 0.0, 0.0], start_time: 1.0, duration: 0.2}
-"""
+# The rehearsal scenario (diagrams/balance_push.yaml).
+BALANCE_PUSH_YAML = (Path(__file__).resolve().parents[2] / "diagrams" / "balance_push.yaml").read_text()
 
 
 def _ip(*args):
