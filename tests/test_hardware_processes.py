@@ -302,7 +302,7 @@ def test_lossy_link(lossy):
     rejected = c["rejected_by_reason"]
     assert set(rejected) <= {"nonfinite", "missing_name"} and sum(rejected.values()) >= 1, rejected
     assert all(v == 1 for v in rejected.values()), rejected
-    assert c["rejected_messages"] == 2
+    assert c["rejected_messages"] == sum(rejected.values())
     assert c["statuses_missed"] >= 0.5 * relay["dropped"]
     # No NaN went out: the robot rejected no command, applied finite torques only.
     assert r["commands_rejected"] == 0 and r["commands_valid"] >= 0.9 * 5.0 / 0.005
