@@ -64,11 +64,11 @@ def _run(*args, check=True):
 @contextmanager
 def netns():
     if shutil.which("ip") is None:
-        pytest.skip("needs iproute2's `ip` for the network namespace")
+        pytest.fail("needs iproute2's `ip` for the network namespace (.ci/run installs it)")
     name = "ddtest" + uuid.uuid4().hex[:8]
     r = _run("ip", "netns", "add", name, check=False)
     if r.returncode != 0:
-        pytest.skip(f"cannot create a network namespace (needs root): {r.stderr.strip()}")
+        pytest.fail(f"cannot create a network namespace (needs root): {r.stderr.strip()}")
     try:
         _run("ip", "-n", name, "link", "set", "lo", "up")
         _run("ip", "-n", name, "link", "set", "lo", "multicast", "on")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from dreamer_drake.constraints import WheelContactPoint
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS, WHEEL_JOINTS
 
 
@@ -30,17 +31,12 @@ class StaticPose:
 
 
 def _contact_centroid(model, context):
-    plant = model.plant
-    pts = []
-    for body, R in zip(model.wheel_bodies, model.wheel_radius):
-        X = plant.EvalBodyPoseInWorld(context, body)
-        a = X.rotation().matrix()[:, 2]
-        n = np.array([0.0, 0.0, 1.0])
-        X_base = plant.EvalBodyPoseInWorld(context, model.base_body)
-        n = X_base.rotation().matrix()[:, 2]  # terrain plane = base plane
-        s = n - (n @ a) * a
-        pts.append(X.translation() - R * s / np.linalg.norm(s))
-    return np.mean(pts, axis=0)
+    """Centre of the wheel contacts, the terrain plane being the base's plane (the
+    contact geometry of the constraint library)."""
+    n = model.plant.EvalBodyPoseInWorld(context, model.base_body).rotation().matrix()[:, 2]
+    v = np.zeros(model.nv)
+    return np.mean([WheelContactPoint(model, i).Evaluate(context, n, v).contact
+                    for i in range(len(WHEEL_JOINTS))], axis=0)
 
 
 def com_and_hand(model, context):

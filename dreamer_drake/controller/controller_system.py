@@ -51,7 +51,7 @@ class ControllerSystem(Diagram):
             b.ExportOutput(est.GetOutputPort("estimator_status"), "estimator_status")
         else:
             self.estimator = None
-            state_port = b.ExportInput(c.GetInputPort("estimated_state"), "true_state")
+            b.ExportInput(c.GetInputPort("estimated_state"), "true_state")
             b.ConnectInput("true_state", f.GetInputPort("estimated_state"))
             b.ExportInput(c.GetInputPort("terrain_normals"), "true_terrain_normals")
             state_port = normals_port = None

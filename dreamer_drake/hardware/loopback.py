@@ -33,11 +33,10 @@ from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig, Simulate
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
 from dreamer_drake.robot.simulated_robot import SimulatedRobot
-from dreamer_drake.scenario.disturbances import Disturbances
 from dreamer_drake.scenario.metrics import compute_metrics
-from dreamer_drake.scenario.metrics_probe import SIGNAL, MetricsProbe
-from dreamer_drake.scenario.run import FALL_TILT_DEG, GroundTouchDetector, make_skills
-from dreamer_drake.skills.operator_events import OperatorEventSource
+from dreamer_drake.scenario.metrics_probe import SIGNAL
+from dreamer_drake.scenario.run import (
+    FALL_TILT_DEG, AddScenarioSystems, GroundTouchDetector, make_skills)
 
 # make_robot and make_controller repeat scenario/run.py's build() (which does not
 # expose them); tests/test_lcm_loopback.py fails when the two drift apart (the loop
@@ -109,30 +108,13 @@ def build_loopback(scenario, lcm=None, hw_config=None, link_config=None):
         lcm, hw_config or hardware_config_for(scenario)))
     b.Connect(hw.GetOutputPort("sensor_bundle"), controller.GetInputPort("sensor_bundle"))
     b.Connect(controller.GetOutputPort("motor_torques"), hw.GetInputPort("motor_torques"))
-    events = b.AddNamedSystem("operator_events", OperatorEventSource(
-        list(scenario.events), skills=sorted(skills)))
-    b.Connect(events.get_output_port(), controller.GetInputPort("operator_events"))
-    disturbances = b.AddNamedSystem("disturbances", Disturbances(sim_robot.sim,
-                                                                 scenario.disturbances))
-    b.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
-    b.Connect(disturbances.GetOutputPort("spatial_forces"),
-              robot.GetInputPort("external_forces"))
-    probe = b.AddNamedSystem("metrics_probe", MetricsProbe(model))
-    b.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
-    b.Connect(robot.GetOutputPort("true_terrain_normals"),
-              probe.GetInputPort("true_terrain_normals"))
-    b.Connect(controller.GetOutputPort("skill"), probe.GetInputPort("skill"))
-    b.Connect(controller.GetOutputPort("task_status"), probe.GetInputPort("task_status"))
-    signal_log = LogVectorOutput(probe.get_output_port(), b, scenario.log_period)
-    torque_log = LogVectorOutput(controller.GetOutputPort("motor_torques"), b,
-                                 scenario.log_period)
+    scenario_parts = AddScenarioSystems(b, scenario, robot, controller, model, skills)
     applied_log = LogVectorOutput(robot.GetOutputPort("applied_torques"), b,
                                   scenario.log_period)
     diagram = b.Build()
     diagram.set_name(f"{scenario.name or 'scenario'}_lcm_loopback")
     parts = dict(controller=controller, model=model, robot_lcm=robot, hw=hw, lcm=lcm,
-                 robot=sim_robot, probe=probe, events=events, disturbances=disturbances,
-                 signal_log=signal_log, torque_log=torque_log, applied_log=applied_log)
+                 robot=sim_robot, applied_log=applied_log, **scenario_parts)
     return diagram, parts
 
 

@@ -73,6 +73,31 @@ def make_skills(scenario) -> dict:
     return skills
 
 
+def AddScenarioSystems(builder, scenario, robot, controller, model, skills, meshcat=None):
+    """What a scenario adds around any robot (the simulated one, or the one behind LCM:
+    same port names) and the controller system: operator events, disturbances, the
+    metrics probe and the logs. Returns them by name."""
+    events = builder.AddNamedSystem("operator_events", OperatorEventSource(
+        list(scenario.events), meshcat=meshcat, skills=sorted(skills)))
+    builder.Connect(events.get_output_port(), controller.GetInputPort("operator_events"))
+    disturbances = builder.AddNamedSystem("disturbances", Disturbances(
+        robot.sim, scenario.disturbances))
+    builder.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
+    builder.Connect(disturbances.GetOutputPort("spatial_forces"),
+                    robot.GetInputPort("external_forces"))
+    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(model))
+    builder.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
+    builder.Connect(robot.GetOutputPort("true_terrain_normals"),
+                    probe.GetInputPort("true_terrain_normals"))
+    builder.Connect(controller.GetOutputPort("skill"), probe.GetInputPort("skill"))
+    builder.Connect(controller.GetOutputPort("task_status"), probe.GetInputPort("task_status"))
+    signal_log = LogVectorOutput(probe.get_output_port(), builder, scenario.log_period)
+    torque_log = LogVectorOutput(controller.GetOutputPort("motor_torques"), builder,
+                                 scenario.log_period)
+    return dict(events=events, disturbances=disturbances, probe=probe,
+                signal_log=signal_log, torque_log=torque_log)
+
+
 def build(scenario, meshcat=None):
     """The scenario's diagram; returns (diagram, parts) with the systems by name."""
     scenario.Validate()
@@ -102,35 +127,17 @@ def build(scenario, meshcat=None):
                         controller.GetInputPort("true_terrain_normals"))
     builder.Connect(controller.GetOutputPort("motor_torques"),
                     robot.GetInputPort("motor_torques"))
-    events = builder.AddNamedSystem("operator_events", OperatorEventSource(
-        list(scenario.events), meshcat=meshcat, skills=sorted(skills)))
-    builder.Connect(events.get_output_port(), controller.GetInputPort("operator_events"))
-    disturbances = builder.AddNamedSystem("disturbances", Disturbances(
-        robot.sim, scenario.disturbances))
-    builder.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
-    builder.Connect(disturbances.GetOutputPort("spatial_forces"),
-                    robot.GetInputPort("external_forces"))
-    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(model))
-    builder.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
-    builder.Connect(robot.GetOutputPort("true_terrain_normals"),
-                    probe.GetInputPort("true_terrain_normals"))
-    builder.Connect(controller.GetOutputPort("skill"), probe.GetInputPort("skill"))
-    builder.Connect(controller.GetOutputPort("task_status"), probe.GetInputPort("task_status"))
-    signal_log = LogVectorOutput(probe.get_output_port(), builder, scenario.log_period)
-    torque_log = LogVectorOutput(controller.GetOutputPort("motor_torques"), builder,
-                                 scenario.log_period)
+    parts = AddScenarioSystems(builder, scenario, robot, controller, model, skills, meshcat)
     if meshcat is not None:
         from dreamer_drake.scenario.meshcat_overlay import AddMeshcatOverlay
         MeshcatVisualizer.AddToBuilder(builder, robot.GetOutputPort("query_object"), meshcat,
                                        MeshcatVisualizerParams(role=Role.kIllustration))
         ContactVisualizer.AddToBuilder(builder, robot.GetOutputPort("contact_results"),
                                        meshcat, ContactVisualizerParams(newtons_per_meter=400))
-        AddMeshcatOverlay(builder, meshcat, probe, controller)
+        AddMeshcatOverlay(builder, meshcat, parts["probe"], controller)
     diagram = builder.Build()
     diagram.set_name(scenario.name or "scenario")
-    parts = dict(robot=robot, controller=controller, probe=probe, events=events,
-                 disturbances=disturbances, signal_log=signal_log, torque_log=torque_log,
-                 model=model)
+    parts.update(robot=robot, controller=controller, model=model)
     return diagram, parts
 
 
