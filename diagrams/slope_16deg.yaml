@@ -1,7 +1,8 @@
 # Kinesthetic slope climbing (paper Fig. 6 and 9): flat board then a 16 deg ramp; a
 # simulated person holds the hand and pulls the robot up the ramp about 0.9 m and back
 # down, three times. Paper timeline: upper body enabled at 8 s, base at 10 s, pull from
-# 15 s. Skill: CoM > hand relative to base > base damping > posture.
+# 15 s. Skill: CoM > hand relative to base > base following the hand > posture
+# (the base drives where the person displaces the hand; see BaseFollowHandTask).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0

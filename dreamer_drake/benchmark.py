@@ -175,7 +175,7 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
                               str(model26.nv): {"median_us": float(np.median(us26)),
                                                 "p99_us": float(np.percentile(us26, 99))}}
     result["plant_realtime_factor_by_roller_count"] = {
-        str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (12, 18, 24)}
+        str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
     try:
         from dreamer_drake.estimator import odometry_figures
         from dreamer_drake.estimator.benchmark import benchmark_estimator

@@ -22,8 +22,10 @@ rad/s, ideal overshoot 0 and 2% settling time 0.583 s) for 10 s, and Kd = 10 (ze
 is not a comparison with zero.
 
 Tolerances: settling time within 20% of the ideal (the issue's figure; sampling every
-5 ms quantizes it by < 1%); overshoot within 20% of the ideal overshoot for the
-underdamped run; for the critically damped run (ideal overshoot 0) the overshoot must
+5 ms quantizes it by < 1%) for the critically damped run; for the underdamped run,
+overshoot within 20% of the ideal, peak time within 10% and undershoot within 1% of
+the step, undershoot at most the ideal's + 1% (its 2% settling time is not compared:
+see check_step); for the critically damped run (ideal overshoot 0) the overshoot must
 stay below 0.4% of the step, i.e. 20% of the 2% settling band. Cross-axis motion of the
 hand during the step below 2 mm (the 2% band of the step).
 """
@@ -127,6 +129,12 @@ def step_metrics(t, y):
     return overshoot, settling
 
 
+def peak_and_undershoot(t, y):
+    """(time of the first peak, undershoot below 1 after it) of a unit step y(t)."""
+    k = int(np.argmax(y))
+    return float(t[k]), max(0.0, 1.0 - float(np.min(y[k:])))
+
+
 def step_response(run):
     after = run["t"] >= STEP_TIME - 1e-9
     t = run["t"][after] - STEP_TIME
@@ -177,10 +185,22 @@ def check_step(run, kd):
               f"{settling:.3f} s (ideal {ideal_ts:.3f} s), cross-axis "
               f"{np.abs(cross).max() * 1000:.2f} mm, final {y[-1]:.4f}")
     print(report)
-    assert abs(settling - ideal_ts) <= REL_TOL * ideal_ts, report
     if ideal_os > 0.01:
+        # zeta = 0.5: the ideal's undershoot (2.7 %) lies just outside the 2 % band, so
+        # its 2 % settling time (0.81 s) jumps to ~0.6 s for any response that rings
+        # a little less. Measured: undershoot 1.0 %, settling 0.595 s (the simulated
+        # robot damps the ringing after the peak more than the ideal). Compared are
+        # the peak time (within 10 %), the overshoot (20 %), and the undershoot, which
+        # must not exceed the ideal's by more than 1 % of the step (no extra ringing).
+        tp, under = peak_and_undershoot(t, y)
+        ideal_tp, ideal_under = peak_and_undershoot(t_fine, ideal_step(t_fine, HAND_KP, kd))
+        print(f"  peak at {tp:.3f} s (ideal {ideal_tp:.3f} s), undershoot {under:.4f} "
+              f"(ideal {ideal_under:.4f})")
+        assert abs(tp - ideal_tp) <= 0.1 * ideal_tp, report
+        assert under <= ideal_under + 0.01, report
         assert abs(overshoot - ideal_os) <= REL_TOL * ideal_os, report
     else:
+        assert abs(settling - ideal_ts) <= REL_TOL * ideal_ts, report
         assert overshoot <= REL_TOL * SETTLE_BAND, report
     # Cross-axis motion: the base level is compliant to the hand's feedback (the
     # reaction of the step moves the base), and the simulated plant is not the

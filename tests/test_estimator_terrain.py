@@ -5,8 +5,9 @@ Terrain) and one without (base plane). The truth is SimulatedRobot's
 true_terrain_normals (the terrain's normal under each true wheel centre).
 
 Stated behaviour, checked here (logged every 10 ms):
-  * base plane, all wheels on one plane (flat board or ramp; after initialization and
-    0.5 s away from straddling, once the base has stopped rocking): within 1 deg;
+  * base plane, all wheels on one plane (flat board or ramp; after initialization,
+    0.5 s away from straddling and from the commanded speed changing, once the base
+    has stopped rocking): within 1 deg;
   * base plane while straddling: each normal is the base's z axis, an average of the
     two surfaces: wrong by up to the ramp angle (+1.5 deg of estimate error) for the
     wheel alone on its surface; the test also checks the error does reach 8 deg (the
@@ -53,7 +54,7 @@ def angles_deg(a, b):
 def straddle_run():
     model = ControlModel()
     W = base_twist_to_wheel_speeds(model)
-    path = DrivePath(segments=[(4.0, 0.0, 0.2, 0.0), (1.0, 0.0, 0.0, 0.0)], rest=0.5)
+    path = DrivePath(segments=[(4.0, 0.0, 0.2, 0.0), (2.0, 0.0, 0.0, 0.0)], rest=0.5)
     builder = DiagramBuilder()
     robot = builder.AddSystem(SimulatedRobot(SimulatedPlantConfig(
         terrain=TerrainConfig(kind="slope", slope_deg=SLOPE_DEG))))
@@ -94,6 +95,7 @@ def straddle_run():
     out["wheel_x"] = np.array(xs).T
     out["ramp_foot"] = robot.sim.terrain.ramp_foot_x
     out["model"] = model
+    out["path"] = path
     return out
 
 
@@ -116,8 +118,12 @@ def test_base_plane_normals(straddle_run):
     t = r["t"]
     t_strad = t[strad]
     # Initialized (0.2 s) and set down; 0.5 s away from straddling (the base rocks
-    # after the rear wheels climb onto the ramp).
-    settled = ~strad & (t > 0.3) & (np.min(np.abs(t[:, None] - t_strad[None, :]), axis=1) > 0.5)
+    # after the rear wheels climb onto the ramp) and from braking (the drive stops as
+    # the rear wheels arrive; the accelerometer then sees the braking, ~1 deg of tilt).
+    commanded = np.array([r["path"].twist(tk) for tk in t])
+    braking = np.abs(np.gradient(commanded[:, 1], t)) > 1e-3
+    near = lambda mask: np.min(np.abs(t[:, None] - t[mask][None, :]), axis=1) <= 0.5
+    settled = ~strad & (t > 0.3) & ~near(strad) & ~near(braking)
     print(f"base plane: straddling for {strad.sum() * LOG:.2f} s, max error then "
           f"{err[:, strad].max():.2f} deg; on one plane (settled) max "
           f"{err[:, settled].max():.3f} deg, mean {err[:, settled].mean():.3f} deg")

@@ -474,8 +474,13 @@ def test_every_skill_and_task_parameter_is_listed_and_set_by_name():
         for task in skill.tasks():
             for p in ("kp", "kd", "goal", "max_velocity", "max_acceleration", "svd_threshold"):
                 assert f"{name}.{task}.{p}" in params, (name, task, p)
-    # Six per task, and each skill's posture_law.
-    assert len(params) == 6 * sum(len(s.tasks()) for s in fsm.skills.values()) + len(fsm.skills)
+    # Six per task, a task type's own (the follow task's dead band), and each skill's
+    # posture_law.
+    extra = sum(len(skill.task(t).extra_parameters) for skill in fsm.skills.values()
+                for t in skill.tasks())
+    assert extra >= 1 and "kinesthetic.base_follow_hand.deadband" in params
+    assert len(params) == 6 * sum(len(s.tasks()) for s in fsm.skills.values()) + extra \
+        + len(fsm.skills)
     for name in fsm.skills:
         assert params[f"{name}.posture_law"] in ("weighted", "weighted_static", "projection")
     assert params["kinesthetic.com.kp"] == 25.0

@@ -13,10 +13,13 @@ from pydrake.systems.primitives import ConstantVectorSource
 from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import BASE_BODY, ENCODER_JOINTS, WHEEL_JOINTS
+from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer
+from dreamer_drake.model.urdf_facts import read_wheels
 
 FLAT = np.tile([0.0, 0.0, 1.0], (3, 1))
 BASE_RADIUS = 0.24  # m, wheel centres from the base centre: scales yaw rate to m/s
+WHEEL_RADIUS = ControlModel().wheel_radius[0]
 # Velocity servo of the wheels: SAP's implicit PD with kp = 0 (pure damping towards
 # the desired speed). 50 N m s/rad makes a 0.1 rad/s error cost 5 N m, above the
 # roller-to-roller bump torques, so the wheels hold their set speeds within ~1 %.
@@ -25,9 +28,9 @@ SETTLE_S = 0.5  # transient: the base reaches the set twist within ~0.2 s
 MEASURE_S = 1.0  # averaging window, ~3 wheel turns at the speeds below
 SAMPLES = 200
 # Tolerance of the issue: 5 % of the twist (translation and yaw * BASE_RADIUS, both in
-# m/s). Measured with the default 18 rollers: <= 2.3 % per component; the rest is the
-# roller envelope (the rolling radius oscillates between R and R - 1.2 mm, on average
-# 0.9 % below R) and the jerk of the base over the roller-to-roller bumps.
+# m/s). Measured with the default 10 rollers of r = 0.09 m: <= 1.3 % per component; the
+# rest is the roller envelope (the rolling radius oscillates between R and R - 0.5 mm)
+# and the jerk of the base over the roller-to-roller bumps.
 TOL = 0.05
 
 # Desired base twists (vx, vy in the base frame in m/s, yaw rate in rad/s): speeds of
@@ -150,3 +153,70 @@ def test_motion_along_an_axle_with_that_wheel_still(kinematics, case, wheel):
     assert speed == pytest.approx(0.3, rel=TOL), measured
     # and not across it (within 5 % of the speed).
     assert abs(measured[:2] @ np.array([-axle[1], axle[0]])) <= TOL * 0.3, measured
+
+
+# A person pushing the standing robot (wheel motors off, upper body rigid) feels the
+# roller-to-roller bumps: rolling over one takes a horizontal force of up to
+# load * bump_force_ratio per wheel (3.4 % of the weight with the default rollers; 14 %
+# with 18 small rim rollers, where a 46 N push was needed and the kinesthetic scenarios
+# could not move the base). Required: it rolls under 5 % of its weight.
+START_FORCE_OVER_WEIGHT = 0.05
+PUSH_RAMP_N_PER_S = 10.0
+
+
+def start_force(direction_deg):
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.framework import LeafSystem
+
+    builder = DiagramBuilder()
+    sim = AddSimulatedDreamer(builder)
+    plant = sim.plant
+    base = plant.GetBodyByName(BASE_BODY, sim.model_instance)
+    d = math.radians(direction_deg)
+    direction = np.array([math.cos(d), math.sin(d), 0.0])
+
+    class Push(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareAbstractOutputPort(
+                "push", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self.calc)
+
+        def calc(self, context, output):
+            f = ExternallyAppliedSpatialForce()
+            f.body_index = base.index()
+            f.p_BoBq_B = np.array([0.0, 0.0, 0.3])  # at the base column, 0.3 m up
+            force = PUSH_RAMP_N_PER_S * max(0.0, context.get_time() - 0.3)
+            f.F_Bq_W = SpatialForce(np.zeros(3), force * direction)
+            output.set_value([f])
+
+    push = builder.AddSystem(Push())
+    builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    plant.SetPositions(pc, sim.StandingPositions())
+    plant.get_actuation_input_port(sim.model_instance).FixValue(pc, np.zeros(12))
+    for n in ENCODER_JOINTS:
+        if n not in WHEEL_JOINTS and n != "thorax_pitch":
+            plant.GetJointByName(n, sim.model_instance).Lock(pc)
+    weight = -plant.CalcTotalMass(pc) * plant.gravity_field().gravity_vector()[2]
+    simulator = Simulator(diagram, ctx)
+    t = 0.3
+    while t < 0.3 + 0.2 * weight / PUSH_RAMP_N_PER_S:  # up to 20 % of the weight
+        t += 0.01
+        simulator.AdvanceTo(t)
+        v = plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)
+        if v @ direction > 0.02:  # the CoM rolling at 2 cm/s
+            return PUSH_RAMP_N_PER_S * (t - 0.3), weight
+    return math.inf, weight
+
+
+@pytest.mark.parametrize("direction_deg", [0.0, 90.0, 210.0])
+def test_standing_robot_rolls_under_a_small_push(direction_deg):
+    force, weight = start_force(direction_deg)
+    print(f"\npush towards {direction_deg} deg: rolls at {force:.1f} N (weight "
+          f"{weight:.0f} N; bump bound of the rollers "
+          f"{OmniRollerConfig().bump_force_ratio(WHEEL_RADIUS) * weight:.1f} N)")
+    assert force <= START_FORCE_OVER_WEIGHT * weight, (force, weight)

@@ -7,7 +7,7 @@ import numpy as np
 
 from dreamer_drake.controller.skill import Level, Skill
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
-from dreamer_drake.tasks import BaseTask, ComTask, HandBaseTask, HandPositionTask, PostureTask
+from dreamer_drake.tasks import BaseFollowHandTask, BaseTask, ComTask, HandBaseTask, HandPositionTask, PostureTask
 
 
 def nominal_posture() -> np.ndarray:
@@ -50,12 +50,18 @@ def balance_skill(*, base_hold_kp: float = 0.0, posture_law="weighted", **com_kw
 
 
 def kinesthetic_skill(hand_base_goal=NOMINAL_HAND_BASE, *, hand_kp=100.0, hand_kd=20.0,
+                      follow_kp=5.0, follow_kd=4.0, max_speed=0.5,
                       posture_law="weighted") -> Skill:
-    """The slope skill: CoM > hand relative to base > base damping > posture."""
+    """The slope skill: CoM > hand relative to base > base following the hand >
+    posture. The paper's hierarchy plus a base level below the hand: the base drives
+    where the person pulls the hand (BaseFollowHandTask; follow_kp 0 makes it a plain
+    damping of the base, the paper's passive base)."""
+    hand = HandBaseTask(kp=hand_kp, kd=hand_kd, goal=hand_base_goal)
     return Skill("kinesthetic", [
         Level([com_task()]),
-        Level([HandBaseTask(kp=hand_kp, kd=hand_kd, goal=hand_base_goal)]),
-        Level([base_damping_task()]),
+        Level([hand]),
+        Level([BaseFollowHandTask(kp=follow_kp, kd=follow_kd, max_velocity=max_speed,
+                                  hand_task=hand)]),
         Level([posture_task()])], posture_law=posture_law)
 
 

@@ -47,6 +47,11 @@ def compute_metrics(scenario, terrain, t, y, tau, *, sim_time, wall_time, fell, 
         m["distance_climbed_m"] = None
     m["base_speed_max_mps"] = _max(np.hypot(y[S["base_vx"]], y[S["base_vy"]]))
     m["wheel_slip_max_mps"] = _max(y[S["wheel_slip"]])
+    # The maximum is a spike of one sample where a wheel rolls over the ramp's foot;
+    # the fraction of time with a wheel slipping over 5 cm/s says how much it slips.
+    slip = y[S["wheel_slip"]]
+    slip = slip[np.isfinite(slip)]
+    m["wheel_slip_fraction"] = float(np.mean(slip > 0.05)) if slip.size else None
     sat = y[S["saturated"]]
     m["torque_saturation_fraction"] = float(np.mean(sat[np.isfinite(sat)])) if sat.size else None
     m["tilt_max_deg"] = _max(y[S["tilt_deg"]])

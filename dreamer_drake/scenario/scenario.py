@@ -26,7 +26,8 @@ from dreamer_drake.skills.skill_fsm import SafetyConfig
 METRIC_NAMES = ("fell", "sim_time_s", "wall_time_s", "realtime_factor", "com_error_max_m",
                 "com_error_rms_m", "hand_error_max_m", "hand_error_rms_m",
                 "hand_base_error_max_m", "posture_error_final_rad", "distance_climbed_m",
-                "base_speed_max_mps", "wheel_slip_max_mps", "torque_saturation_fraction")
+                "base_speed_max_mps", "wheel_slip_max_mps", "wheel_slip_fraction",
+                "torque_saturation_fraction")
 
 
 @dataclass

@@ -28,7 +28,8 @@ class HandPathConfig:
 
 @dataclass
 class TaskConfig:
-    # Task type: com, hand_position, hand_base, hand_orientation, posture, joint, base.
+    # Task type: com, hand_position, hand_base, hand_orientation, posture, joint, base,
+    # base_follow_hand.
     type: str = ""
     # Unique name in the skill (default: the type).
     name: str = ""
@@ -49,6 +50,12 @@ class TaskConfig:
     joint: str = ""
     # posture task: its joints (empty: waist, hip and the 7 arm joints).
     joints: list[str] = field(default_factory=list)
+    # base_follow_hand task: the name of the hand_base task (same skill, a level
+    # above) whose hand displacement the base follows; kp is then the follow gain
+    # (1/s), kd the velocity gain (1/s), max_velocity the base's speed limit (m/s).
+    follow: str = ""
+    # base_follow_hand task: hand displacement ignored (m).
+    deadband: float = 0.01
 
 
 @dataclass
@@ -86,7 +93,8 @@ def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
         times, knots, np.zeros(3), np.zeros(3))
 
 
-def make_task(config: TaskConfig, where: str):
+def make_task(config: TaskConfig, where: str, built: dict | None = None):
+    """One task; `built` holds the tasks of the levels above by name."""
     if config.type not in TASK_TYPES:
         raise ValueError(f"{where}.type: unknown task type '{config.type}', allowed "
                          f"{sorted(TASK_TYPES)}")
@@ -115,6 +123,14 @@ def make_task(config: TaskConfig, where: str):
                     raise ValueError("a posture task with its own joints needs a goal")
                 goal = nominal_posture()
             return cls(name, goal=goal, **kwargs)
+        if config.type == "base_follow_hand":
+            hand = (built or {}).get(config.follow)
+            if not isinstance(hand, TASK_TYPES["hand_base"]):
+                raise ValueError(f"follow: '{config.follow}' is not a hand_base task of a "
+                                 f"level above; have {sorted(built or {})}")
+            task = cls(name, hand_task=hand, **kwargs)
+            task.SetParameter("deadband", config.deadband)
+            return task
         if config.type in ("com", "base") and goal is None:
             return cls(name, **kwargs)
         if goal is None:
@@ -128,8 +144,11 @@ def make_skill(config: SkillConfig, where: str = "skill") -> Skill:
     if not config.name:
         raise ValueError(f"{where}.name: a skill needs a name")
     where = f"{where} '{config.name}'"
-    levels = [Level([make_task(t, f"{where}.levels[{k}][{j}]") for j, t in enumerate(lvl)])
-              for k, lvl in enumerate(config.levels)]
+    levels, built = [], {}
+    for k, lvl in enumerate(config.levels):
+        tasks = [make_task(t, f"{where}.levels[{k}][{j}]", built) for j, t in enumerate(lvl)]
+        built.update({t.name: t for t in tasks})
+        levels.append(Level(tasks))
     try:
         return Skill(config.name, levels, posture_law=config.posture_law,
                      upper_body_enabled=config.upper_body_enabled,

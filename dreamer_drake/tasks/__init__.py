@@ -9,6 +9,7 @@ from dreamer_drake.tasks.hand_orientation_task import HandOrientationTask
 from dreamer_drake.tasks.posture_task import PostureTask
 from dreamer_drake.tasks.joint_task import JointTask
 from dreamer_drake.tasks.base_task import BaseTask
+from dreamer_drake.tasks.base_follow_hand_task import BaseFollowHandTask
 
 TASK_TYPES = {
     "com": ComTask,
@@ -18,4 +19,5 @@ TASK_TYPES = {
     "posture": PostureTask,
     "joint": JointTask,
     "base": BaseTask,
+    "base_follow_hand": BaseFollowHandTask,
 }

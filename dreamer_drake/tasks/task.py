@@ -47,6 +47,8 @@ class Task(abc.ABC):
     # (Algorithm 1's "- J_k UNbar phi* tau_prev"); False makes the level compliant to
     # them (see BaseTask).
     compensates_higher_levels: bool = True
+    # Run-time parameters of a concrete task besides the common ones (name: default).
+    extra_parameters: dict = {}
 
     def __init__(self, name: str, *, kp: float, kd: float, goal=None,
                  max_velocity: float = math.inf, max_acceleration: float = math.inf,
@@ -61,6 +63,8 @@ class Task(abc.ABC):
         self.SetParameter("max_acceleration", max_acceleration)
         self.SetParameter("svd_threshold",
                           self.default_svd_threshold if svd_threshold is None else svd_threshold)
+        for key, default in self.extra_parameters.items():
+            self._params[key] = float(default)
         self._goal = None
         if goal is not None:
             self.SetGoal(goal)
@@ -75,9 +79,10 @@ class Task(abc.ABC):
         if key == "goal":
             self.SetGoal(value)
             return
-        if key not in ("kp", "kd", "max_velocity", "max_acceleration", "svd_threshold"):
+        common = ("kp", "kd", "max_velocity", "max_acceleration", "svd_threshold")
+        if key not in common and key not in self.extra_parameters:
             raise KeyError(f"task '{self.name}': unknown parameter '{key}'; parameters are "
-                           "kp, kd, goal, max_velocity, max_acceleration, svd_threshold")
+                           f"{', '.join(common[:2] + ('goal',) + common[2:] + tuple(self.extra_parameters))}")
         value = float(value)
         if math.isnan(value) or value < 0 or (math.isinf(value) and key in ("kp", "kd", "svd_threshold")):
             raise ValueError(f"task '{self.name}': parameter {key} must be a finite number "

@@ -1,0 +1,68 @@
+"""Planar base motion (3) that follows the hand: an admittance for kinesthetic
+guidance. Where the hand is displaced from its rest point in the base frame (a person
+pulling it against the hand-base task above), the base drives towards it:
+
+    v_goal = sat(kp * dz(R_z (p_HB - p_HB_goal)_xy)),   yaw rate goal 0,
+    u = kd (v_goal - v),
+
+with dz a dead band (so that the hand-base task's small static error does not make the
+base creep) and sat a speed limit (max_velocity, on the norm). Units: kp in 1/s (m/s of
+base speed per metre of hand displacement), kd in 1/s.
+
+Why: with a purely damped base (BaseTask, kp = 0) the person's pull must reach the
+base through the arm and torso, so the whole push force (gravity along a ramp,
+inertia, the bump at the ramp's foot) acts at the hand, ~1 m up, and tips the robot
+forward over its front wheel (measured: the 7 deg scenario fell at the ramp's foot).
+Following, the wheels push the base and the person only displaces the hand a few cm.
+"""
+
+import math
+
+import numpy as np
+
+from dreamer_drake.tasks.base_task import BaseTask
+
+
+class BaseFollowHandTask(BaseTask):
+    extra_parameters = {"deadband": 0.01}  # m of hand displacement ignored
+
+    def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
+        # hand_task: the HandBaseTask whose goal is the hand's rest point (read at each
+        # tick, so a goal set while running moves the rest point too). The base's own
+        # goal is unused (velocity only).
+        if not hasattr(hand_task, "goal") or getattr(hand_task, "dim", 0) != 3:
+            raise ValueError(f"task '{name}': hand_task must be a hand_base task, "
+                             f"got {hand_task!r}")
+        self.hand_task = hand_task
+        super().__init__(name, **kwargs)
+
+    def HandDisplacement(self, tick) -> np.ndarray:
+        """The hand's displacement from its rest point, planar, in world axes."""
+        m, ctx = tick.model, tick.context
+        X = m.plant.EvalBodyPoseInWorld(ctx, m.base_body)
+        p_H = m.plant.CalcPointsPositions(ctx, m.hand_frame, np.zeros(3),
+                                          m.world_frame).reshape(3)
+        R = X.rotation().matrix()
+        goal = self.hand_task.GoalAt(tick).position(tick.t)
+        d_B = R.T @ (p_H - X.translation()) - goal
+        return (R @ d_B)[:2]
+
+    def VelocityGoal(self, tick) -> np.ndarray:
+        d = self.HandDisplacement(tick)
+        n = float(np.linalg.norm(d))
+        db = self._params["deadband"]
+        if n <= db:
+            return np.zeros(2)
+        v = self.kp * (n - db) * d / n
+        vmax = self._params["max_velocity"]
+        speed = float(np.linalg.norm(v))
+        return v * (vmax / speed) if speed > vmax else v
+
+    def Command(self, tick, kin):
+        v_goal = self.VelocityGoal(tick)
+        u = self.kd * (np.array([v_goal[0], v_goal[1], 0.0]) - kin.xd)
+        amax = self._params["max_acceleration"]
+        if math.isfinite(amax) and np.linalg.norm(u) > amax:
+            u = u * (amax / np.linalg.norm(u))
+        # The "error" reported for the level is the hand displacement being followed.
+        return u, np.array([*self.HandDisplacement(tick), 0.0])
