@@ -17,6 +17,38 @@ def _max(x):
     return float(np.max(x)) if x.size else None
 
 
+RETURN_BAND_M = 0.005  # "back" = the hand within 5 mm of its goal (issue 7)
+
+
+def push_responses(scenario, t, hand_err) -> list:
+    """Per push of the scenario, while the hand has a goal: the hand's deviation from
+    its goal before the push (the mean over the 0.5 s before), its peak from the push's
+    start to the next push (or the end), and the time from the push's end until it is
+    back within RETURN_BAND_M and stays there until that window ends (None: never)."""
+    pushes = sorted(scenario.disturbances.pushes, key=lambda p: p.start_time)
+    out = []
+    for k, push in enumerate(pushes):
+        start, end = push.start_time, push.start_time + push.duration
+        stop = pushes[k + 1].start_time if k + 1 < len(pushes) else math.inf
+        before = (t >= start - 0.5) & (t < start) & np.isfinite(hand_err)
+        window = (t >= start) & (t < stop) & np.isfinite(hand_err)
+        if not window.any():
+            continue
+        tw, ew = t[window], hand_err[window]
+        outside = np.nonzero((ew > RETURN_BAND_M) & (tw >= start))[0]
+        if outside.size == 0:
+            back = 0.0
+        elif outside[-1] + 1 < tw.size:
+            back = max(0.0, float(tw[outside[-1] + 1] - end))
+        else:
+            back = None
+        out.append({"body": push.body, "start_time_s": start,
+                    "deviation_before_m": float(np.mean(hand_err[before])) if before.any() else None,
+                    "peak_deviation_m": float(np.max(ew)),
+                    "return_time_s": back})
+    return out
+
+
 def compute_metrics(scenario, terrain, t, y, tau, *, sim_time, wall_time, fell, fell_time,
                     torque_limits, settle_time: float = 0.0) -> dict:
     """Metrics over the log (t: (N,), y: signals x N). Errors that need a goal (hand)
@@ -55,6 +87,7 @@ def compute_metrics(scenario, terrain, t, y, tau, *, sim_time, wall_time, fell, 
     sat = y[S["saturated"]]
     m["torque_saturation_fraction"] = float(np.mean(sat[np.isfinite(sat)])) if sat.size else None
     m["tilt_max_deg"] = _max(y[S["tilt_deg"]])
+    m["push_responses"] = push_responses(scenario, t, hand_err)
     if scenario.metrics:
         keep = set(scenario.metrics) | {"fell", "sim_time_s", "wall_time_s", "realtime_factor"}
         m = {k: v for k, v in m.items() if k in keep or k == "fell_time_s"}
