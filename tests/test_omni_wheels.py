@@ -15,7 +15,6 @@ from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import BASE_BODY, ENCODER_JOINTS, WHEEL_JOINTS
 from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer
-from dreamer_drake.model.urdf_facts import read_wheels
 
 FLAT = np.tile([0.0, 0.0, 1.0], (3, 1))
 BASE_RADIUS = 0.24  # m, wheel centres from the base centre: scales yaw rate to m/s

@@ -149,3 +149,27 @@ def test_gain_set_by_name_while_running_changes_the_response(default_gains_run,
     assert abs(slow_end - ideal_slow) < TOL, report
     assert abs(fast_end - ideal_fast) < TOL, report
     assert fast_end - slow_end > 0.25, report
+
+
+def test_push_responses_from_a_known_signal():
+    """Two pushes; the hand error is 2 mm, jumps to 30 mm during the first push and
+    decays linearly back under 5 mm 0.4 s after it ends; during the second it rises to
+    8 mm and never comes back under 5 mm before the log ends."""
+    from dreamer_drake.scenario.disturbances import PushConfig
+    from dreamer_drake.scenario.metrics import push_responses
+    s = Scenario(name="pushes")
+    s.disturbances.pushes = [PushConfig(start_time=3.0, duration=0.3),
+                             PushConfig(start_time=1.0, duration=0.2)]
+    t = np.arange(0.0, 4.0, 0.001)
+    err = np.full_like(t, 0.002)
+    err[(t >= 1.0) & (t < 1.2)] = 0.030
+    decay = (t >= 1.2) & (t < 1.7)
+    err[decay] = 0.030 - (t[decay] - 1.2) * (0.030 - 0.0) / 0.5  # 5 mm at 1.6167 s
+    err[t >= 3.0] = 0.008
+    first, second = push_responses(s, t, err)  # sorted by start time
+    assert first["start_time_s"] == 1.0 and second["start_time_s"] == 3.0
+    assert first["deviation_before_m"] == pytest.approx(0.002)
+    assert first["peak_deviation_m"] == pytest.approx(0.030)
+    assert first["return_time_s"] == pytest.approx(1.6167 - 1.2, abs=2e-3)
+    assert second["peak_deviation_m"] == pytest.approx(0.008)
+    assert second["return_time_s"] is None

@@ -383,3 +383,56 @@ def test_acceleration_saturation_clips_the_norm():
     np.testing.assert_allclose(u, [1.0, 0.0], rtol=1e-12)  # 10 * 0.1 = 1.0, at the limit
     u = both.Feedback(np.array([0.5, 0.5]), np.zeros(2), np.zeros(2))
     np.testing.assert_allclose(u, [1.0 / math.sqrt(2)] * 2, rtol=1e-12)
+
+
+# --------------------------------------------------------------------------------------
+# The base following the hand (kinesthetic skill)
+
+def test_follow_hand_velocity_goal_law():
+    from dreamer_drake.tasks import BaseFollowHandTask
+    hand = HandBaseTask(kp=1.0, kd=1.0, goal=np.zeros(3))
+    task = BaseFollowHandTask(kp=5.0, kd=4.0, max_velocity=0.5, hand_task=hand)
+    assert task.Parameters()["deadband"] == 0.01
+    # Inside the dead band: no motion.
+    np.testing.assert_array_equal(task.VelocityGoal(np.array([0.006, -0.008])), 0.0)
+    # Beyond it: kp times the excess, along the displacement (0.05 m at 30 deg).
+    d = 0.05 * np.array([math.cos(0.5), math.sin(0.5)])
+    np.testing.assert_allclose(task.VelocityGoal(d), 5.0 * 0.04 * d / 0.05, rtol=1e-12)
+    # Speed limit on the norm (0.3 m: 1.45 m/s asked).
+    v = task.VelocityGoal(np.array([0.0, -0.3]))
+    np.testing.assert_allclose(v, [0.0, -0.5], atol=1e-12)
+    task.SetParameter("deadband", 0.0)
+    np.testing.assert_allclose(task.VelocityGoal(np.array([0.02, 0.0])), [0.1, 0.0])
+    with pytest.raises(ValueError, match="hand_base task"):
+        BaseFollowHandTask(kp=1.0, kd=1.0, hand_task=ComTask(kp=1.0, kd=1.0))
+
+
+def test_follow_hand_displacement_is_the_hand_base_error_in_world_axes(model, cset):
+    """At a random state with the base yawed, the displacement equals the hand's
+    position relative to the base, from the plant's own frames, minus the hand task's
+    goal rotated by the base's orientation (planar part)."""
+    from dreamer_drake.tasks import BaseFollowHandTask
+    rng = np.random.default_rng(7)
+    q, v = random_state(model, rng, tilt=0.0)
+    ctx = model.plant.CreateDefaultContext()
+    model.SetState(q, v, ctx)
+    goal = np.array([0.3, -0.2, 1.0])
+    hand = HandBaseTask(kp=1.0, kd=1.0, goal=goal)
+    task = BaseFollowHandTask(kp=5.0, kd=4.0, hand_task=hand)
+    rows = cset.Calc(ctx, FLAT)
+    d = task.HandDisplacement(TickData(model, ctx, 0.0, v, rows.kinematics))
+    X_WH = model.plant.CalcRelativeTransform(ctx, model.world_frame, model.hand_frame)
+    X_WB = model.plant.EvalBodyPoseInWorld(ctx, model.base_body)
+    expected = X_WH.translation() - X_WB.translation() - X_WB.rotation().matrix() @ goal
+    np.testing.assert_allclose(d, expected[:2], atol=1e-12)
+
+
+def test_follow_hand_from_yaml_needs_a_hand_base_task_above():
+    from dreamer_drake.skills.skill_config import SkillConfig, TaskConfig, make_skill
+    hand = TaskConfig(type="hand_base", name="grip", kp=100, kd=20, goal=[0.3, -0.2, 1.0])
+    follow = TaskConfig(type="base_follow_hand", follow="grip", kp=5, kd=4, deadband=0.02)
+    skill = make_skill(SkillConfig(name="guide", levels=[[hand], [follow]]))
+    task = skill.task("base_follow_hand")
+    assert task.hand_task is skill.task("grip") and task.Parameters()["deadband"] == 0.02
+    with pytest.raises(ValueError, match=r"levels\[0\]\[0\].*follow: 'grip'"):
+        make_skill(SkillConfig(name="guide", levels=[[follow], [hand]]))

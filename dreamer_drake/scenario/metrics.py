@@ -35,7 +35,7 @@ def push_responses(scenario, t, hand_err) -> list:
         if not window.any():
             continue
         tw, ew = t[window], hand_err[window]
-        outside = np.nonzero((ew > RETURN_BAND_M) & (tw >= start))[0]
+        outside = np.nonzero(ew > RETURN_BAND_M)[0]
         if outside.size == 0:
             back = 0.0
         elif outside[-1] + 1 < tw.size:

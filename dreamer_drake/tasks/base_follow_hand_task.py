@@ -47,8 +47,8 @@ class BaseFollowHandTask(BaseTask):
         d_B = R.T @ (p_H - X.translation()) - goal
         return (R @ d_B)[:2]
 
-    def VelocityGoal(self, tick) -> np.ndarray:
-        d = self.HandDisplacement(tick)
+    def VelocityGoal(self, d) -> np.ndarray:
+        """v_goal for the hand displacement d (planar, world axes)."""
         n = float(np.linalg.norm(d))
         db = self._params["deadband"]
         if n <= db:
@@ -59,10 +59,11 @@ class BaseFollowHandTask(BaseTask):
         return v * (vmax / speed) if speed > vmax else v
 
     def Command(self, tick, kin):
-        v_goal = self.VelocityGoal(tick)
+        d = self.HandDisplacement(tick)
+        v_goal = self.VelocityGoal(d)
         u = self.kd * (np.array([v_goal[0], v_goal[1], 0.0]) - kin.xd)
         amax = self._params["max_acceleration"]
         if math.isfinite(amax) and np.linalg.norm(u) > amax:
             u = u * (amax / np.linalg.norm(u))
         # The "error" reported for the level is the hand displacement being followed.
-        return u, np.array([*self.HandDisplacement(tick), 0.0])
+        return u, np.array([d[0], d[1], 0.0])
