@@ -153,7 +153,8 @@ def test_gain_set_by_name_while_running_changes_the_response(default_gains_run,
 
 def test_push_responses_from_a_known_signal():
     """Two pushes; the hand error is 2 mm, jumps to 30 mm during the first push and
-    decays linearly back under 5 mm 0.4 s after it ends; during the second it rises to
+    decays linearly back under 5 mm 0.42 s after it ends (and leaves the band
+    again at 2 s, which the return time ignores); during the second it rises to
     8 mm and never comes back under 5 mm before the log ends."""
     from dreamer_drake.scenario.disturbances import PushConfig
     from dreamer_drake.scenario.metrics import push_responses
@@ -165,6 +166,7 @@ def test_push_responses_from_a_known_signal():
     err[(t >= 1.0) & (t < 1.2)] = 0.030
     decay = (t >= 1.2) & (t < 1.7)
     err[decay] = 0.030 - (t[decay] - 1.2) * (0.030 - 0.0) / 0.5  # 5 mm at 1.6167 s
+    err[(t >= 2.0) & (t < 2.1)] = 0.009  # tracking a moving goal later: not counted
     err[t >= 3.0] = 0.008
     first, second = push_responses(s, t, err)  # sorted by start time
     assert first["start_time_s"] == 1.0 and second["start_time_s"] == 3.0

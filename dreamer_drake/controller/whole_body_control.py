@@ -5,7 +5,8 @@ Per tick, with the constrained-dynamics operators (dynamics/constrained_dynamics
 for each level k (task Jacobian J_k, drift a_k = J_k qdd0 + J̇_k v):
     G_k = J_k UNbar,             xdd_k = G_k phi* tau + a_k
     J*_k = G_k N*_k,             N*_0 = I (12 x 12)
-    Lambda*_k = (J*_k phi* J*_k^T)^+      (truncated SVD, the level's threshold)
+    Lambda*_k = (J*_k phi* J*_k^T)^+      (eigenvalues s under the level's threshold s0
+                                            inverted as s / s0^2, see _Compute)
     tau_k = J*_k^T Lambda*_k (u_k - a_k - G_k phi* tau_{<k})
     N*_{k+1} = N*_k - Jbar*_k J*_k,      Jbar*_k = phi* J*_k^T Lambda*_k
 tau = sum_k tau_k compensates gravity, Coriolis and the constraint terms in every
@@ -38,7 +39,7 @@ class LevelStatus:
     name: str
     dim: int
     error_norm: float  # |e| of the level's tasks (stacked)
-    rank: int  # rank kept in Lambda*^-1 (dim when nothing was truncated)
+    rank: int  # singular values of Lambda*^-1 at or over the threshold (dim: none under)
     sigma_min: float  # smallest singular value of Lambda*^-1 = J* phi* J*^T
     feasible: bool
     torque_scale: float = 1.0  # alpha_k of the torque limiter (1: not limited)
@@ -90,7 +91,15 @@ class ControllerMemory:
 class WholeBodyControl:
     """Computes the 12 motor torques for a state, terrain normals and a skill."""
 
-    def __init__(self, model, *, wheel_damping: float = 2.0, projector_filter_tau: float = 0.01,
+    # Time constant (s) of the filters estimating the posture projector's P' and P''
+    # (posture_law.ProjectorHistory). With 0.01 the estimates' noise drove the weighted
+    # law unstable while the hand reached for the table points of
+    # upper_body_compliance.yaml (the waist saturating from 2 s, a fall at 4.4 s); with
+    # 0.05 the same run holds.
+    DEFAULT_PROJECTOR_FILTER_TAU = 0.05
+
+    def __init__(self, model, *, wheel_damping: float = 2.0,
+                 projector_filter_tau: float = DEFAULT_PROJECTOR_FILTER_TAU,
                  apply_torque_limits: bool = True):
         self.model = model
         self.constraints = MakeDreamerConstraints(model)
@@ -196,9 +205,17 @@ class WholeBodyControl:
                                          for task in level.tasks])
             # One threshold per level: the largest of its tasks' (a stacked level
             # is as well-conditioned as its worst task needs).
-            keep = s > thresholds.max()
-            Uk = Uw[:, keep]
-            Lambda = (Uk / s[keep]) @ Uk.T
+            # Singular values under the level's threshold s0 are inverted as s / s0^2
+            # instead of 1 / s (or dropped): exact where s >= s0, continuous through
+            # s0 and bounded by 1 / s0, so a direction passing near a singularity
+            # neither blows up the level's torque (1 / s) nor switches it off in one
+            # tick (truncation). Measured on the table-touching scenario: the base
+            # level's s_min dipped to 2.3e-4 for 20 ms and its 1 / s torques, with the
+            # posture level's response, spiked the waist to 241 N m.
+            s0 = thresholds.max()
+            keep = s >= s0
+            inv = np.where(keep, 1.0 / np.maximum(s, s0), np.maximum(s, 0.0) / s0 ** 2)
+            Lambda = (Uw * inv) @ Uw.T
             posture = (len(level.tasks) == 1 and isinstance(level.tasks[0], PostureTask))
             # What the task gets at zero level torque (drift + the levels above). A
             # compliant level compensates the drift and the levels above's drift

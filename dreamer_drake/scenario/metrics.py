@@ -24,7 +24,8 @@ def push_responses(scenario, t, hand_err) -> list:
     """Per push of the scenario, while the hand has a goal: the hand's deviation from
     its goal before the push (the mean over the 0.5 s before), its peak from the push's
     start to the next push (or the end), and the time from the push's end until it is
-    back within RETURN_BAND_M and stays there until that window ends (None: never)."""
+    first back within RETURN_BAND_M after that peak (None: not in that window; the
+    tracking of a moving goal may leave the band again later)."""
     pushes = sorted(scenario.disturbances.pushes, key=lambda p: p.start_time)
     out = []
     for k, push in enumerate(pushes):
@@ -35,11 +36,12 @@ def push_responses(scenario, t, hand_err) -> list:
         if not window.any():
             continue
         tw, ew = t[window], hand_err[window]
-        outside = np.nonzero(ew > RETURN_BAND_M)[0]
-        if outside.size == 0:
+        k_peak = int(np.argmax(ew))
+        inside = np.nonzero((ew <= RETURN_BAND_M) & (tw >= max(end, tw[k_peak])))[0]
+        if ew[k_peak] <= RETURN_BAND_M:
             back = 0.0
-        elif outside[-1] + 1 < tw.size:
-            back = max(0.0, float(tw[outside[-1] + 1] - end))
+        elif inside.size:
+            back = max(0.0, float(tw[inside[0]] - end))
         else:
             back = None
         out.append({"body": push.body, "start_time_s": start,

@@ -13,7 +13,10 @@ from dreamer_drake.tasks.task import Task, TaskKinematics
 
 class BaseTask(Task):
     dim = 3
-    default_svd_threshold = 1e-5
+    # 1/kg, 1/(kg m^2): in the null space of the levels above the base's inverse
+    # inertia is ~1e-2; weaker directions (the base against a world-fixed hand near
+    # its reach) are inverted with a cap (see WholeBodyControl).
+    default_svd_threshold = 1e-3
 
     def __init__(self, name="base", *, goal=(0.0, 0.0, 0.0), compliant: bool = True,
                  **kwargs):
