@@ -436,3 +436,25 @@ def test_follow_hand_from_yaml_needs_a_hand_base_task_above():
     assert task.hand_task is skill.task("grip") and task.Parameters()["deadband"] == 0.02
     with pytest.raises(ValueError, match=r"levels\[0\]\[0\].*follow: 'grip'"):
         make_skill(SkillConfig(name="guide", levels=[[follow], [hand]]))
+
+
+def test_follow_hand_holds_the_goal_heading(model, cset):
+    """The yaw row of the command is heading_kp (goal yaw - yaw) - kd yaw rate, the
+    yaw read from the plant's base pose (here the random state's, any yaw)."""
+    from dreamer_drake.tasks import BaseFollowHandTask
+    rng = np.random.default_rng(3)
+    q, v = random_state(model, rng, tilt=0.0)
+    ctx = model.plant.CreateDefaultContext()
+    model.SetState(q, v, ctx)
+    hand = HandBaseTask(kp=1.0, kd=1.0, goal=np.zeros(3))
+    task = BaseFollowHandTask(kp=5.0, kd=4.0, hand_task=hand, goal=(0.0, 0.0, 0.3))
+    tick = TickData(model, ctx, 0.0, v, cset.Calc(ctx, FLAT).kinematics)
+    kin = task.Kinematics(tick)
+    R = model.plant.EvalBodyPoseInWorld(ctx, model.base_body).rotation().matrix()
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    w_z = model.plant.EvalBodySpatialVelocityInWorld(ctx, model.base_body).rotational()[2]
+    u, _ = task.Command(tick, kin)
+    assert u[2] == pytest.approx(4.0 * math.remainder(0.3 - yaw, 2 * math.pi) - 4.0 * w_z,
+                                 rel=1e-9, abs=1e-12)
+    task.SetParameter("heading_kp", 0.0)
+    assert task.Command(tick, kin)[0][2] == pytest.approx(-4.0 * w_z, rel=1e-9, abs=1e-12)

@@ -18,7 +18,7 @@ SIGNALS = ("com_x", "com_y", "centroid_x", "centroid_y",
            "hand_goal_x", "hand_goal_y", "hand_goal_z",
            "hand_base_goal_x", "hand_base_goal_y", "hand_base_goal_z",
            "base_x", "base_y", "base_z", "base_vx", "base_vy", "tilt_deg",
-           "wheel_slip", "posture_error", "saturated", "status_valid")
+           "wheel_slip", "posture_error", "saturated", "status_valid", "base_yaw")
 SIGNAL = {name: k for k, name in enumerate(SIGNALS)}
 
 
@@ -78,4 +78,6 @@ class MetricsProbe(LeafSystem):
         status = self._status.Eval(context)
         y[24] = 1.0 if status.saturated else 0.0
         y[25] = 1.0 if status.valid else 0.0
+        R = X_WB.rotation().matrix()
+        y[26] = math.atan2(R[1, 0], R[0, 0])
         output.SetFromVector(y)

@@ -54,8 +54,10 @@ class TaskConfig:
     # above) whose hand displacement the base follows; kp is then the follow gain
     # (1/s), kd the velocity gain (1/s), max_velocity the base's speed limit (m/s).
     follow: str = ""
-    # base_follow_hand task: hand displacement ignored (m).
+    # base_follow_hand task: hand displacement ignored (m), and the stiffness (1/s^2)
+    # holding the heading at the goal's yaw (goal: [x, y, yaw], only yaw used; 0 off).
     deadband: float = 0.01
+    heading_kp: float = 4.0
 
 
 @dataclass
@@ -128,8 +130,11 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             if not isinstance(hand, TASK_TYPES["hand_base"]):
                 raise ValueError(f"follow: '{config.follow}' is not a hand_base task of a "
                                  f"level above; have {sorted(built or {})}")
+            if goal is not None:
+                kwargs["goal"] = goal
             task = cls(name, hand_task=hand, **kwargs)
             task.SetParameter("deadband", config.deadband)
+            task.SetParameter("heading_kp", config.heading_kp)
             return task
         if config.type in ("com", "base") and goal is None:
             return cls(name, **kwargs)

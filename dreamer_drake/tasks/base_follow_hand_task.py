@@ -2,8 +2,8 @@
 guidance. Where the hand is displaced from its rest point in the base frame (a person
 pulling it against the hand-base task above), the base drives towards it:
 
-    v_goal = sat(kp * dz(R_z (p_HB - p_HB_goal)_xy)),   yaw rate goal 0,
-    u = kd (v_goal - v),
+    v_goal = sat(kp * dz(R_z (p_HB - p_HB_goal)_xy)),
+    u_xy = kd (v_goal - v),    u_yaw = heading_kp (yaw_goal - yaw) - kd yaw_rate,
 
 with dz a dead band (so that the hand-base task's small static error does not make the
 base creep) and sat a speed limit (max_velocity, on the norm). Units: kp in 1/s (m/s of
@@ -14,6 +14,11 @@ base through the arm and torso, so the whole push force (gravity along a ramp,
 inertia, the bump at the ramp's foot) acts at the hand, ~1 m up, and tips the robot
 forward over its front wheel (measured: the 7 deg scenario fell at the ramp's foot).
 Following, the wheels push the base and the person only displaces the hand a few cm.
+
+The heading is held at the task's goal yaw (the third goal value, world frame): the
+pull on the right hand, 0.22 m off the base's centre line, is a yaw moment, and with
+a damped yaw alone the 7 deg climb turned the base by up to 39 deg and drove it 0.3 m
+sideways (measured, estimator in the loop). heading_kp = 0 leaves the yaw damped.
 """
 
 import math
@@ -24,12 +29,13 @@ from dreamer_drake.tasks.base_task import BaseTask
 
 
 class BaseFollowHandTask(BaseTask):
-    extra_parameters = {"deadband": 0.01}  # m of hand displacement ignored
+    # deadband: m of hand displacement ignored; heading_kp: 1/s^2 of the heading hold.
+    extra_parameters = {"deadband": 0.01, "heading_kp": 4.0}
 
     def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
         # hand_task: the HandBaseTask whose goal is the hand's rest point (read at each
-        # tick, so a goal set while running moves the rest point too). The base's own
-        # goal is unused (velocity only).
+        # tick, so a goal set while running moves the rest point too). Of the base's
+        # own goal only the yaw is used: the heading held.
         if not hasattr(hand_task, "goal") or getattr(hand_task, "dim", 0) != 3:
             raise ValueError(f"task '{name}': hand_task must be a hand_base task, "
                              f"got {hand_task!r}")
@@ -62,6 +68,8 @@ class BaseFollowHandTask(BaseTask):
         d = self.HandDisplacement(tick)
         v_goal = self.VelocityGoal(d)
         u = self.kd * (np.array([v_goal[0], v_goal[1], 0.0]) - kin.xd)
+        yaw_goal = self.GoalAt(tick).position(tick.t)[2]
+        u[2] += self._params["heading_kp"] * math.remainder(yaw_goal - kin.x[2], 2 * math.pi)
         amax = self._params["max_acceleration"]
         if math.isfinite(amax) and np.linalg.norm(u) > amax:
             u = u * (amax / np.linalg.norm(u))
