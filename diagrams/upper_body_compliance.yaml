@@ -1,8 +1,9 @@
 # Upper-body compliance (paper Fig. 10): the hand touches four points on a table top
-# (z = 0.90 m, in front of the robot) in turn, dwelling on each, while the torso and the
-# forearm are pushed; the robot yields and then resumes. Pushes: 40 N backwards on the
-# thorax for 0.3 s at 4 s, 15 N sideways on the forearm for 0.3 s at 9 s, 40 N forwards
-# on the thorax for 0.3 s at 14 s. The "touch_points" skill: CoM > hand > base > posture.
+# (z = 0.90 m, in front of the robot) in turn, 2 s moving and 2 s dwelling on each,
+# while the torso and the forearm are pushed during the dwells (at 2.5-4.5, 6.5-8.5,
+# 10.5-12.5, 14.5-16.5 s); the robot yields and then resumes. Pushes: 40 N backwards on
+# the thorax for 0.3 s at 2.8 s, 15 N sideways on the forearm for 0.3 s at 6.8 s, 40 N
+# forwards on the thorax for 0.3 s at 14.8 s. The "touch_points" skill: CoM > hand > base > posture.
 # The dwell at each point is a path side of zero length: vertices repeat.
 name: upper_body_compliance
 description: touching points on a table while pushed on the torso and forearm
@@ -30,6 +31,6 @@ skills:
       - [{type: posture, kp: 30.0, kd: 11.0}]
 disturbances:
   pushes:
-    - {body: thorax_link, force: [-40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 4.0, duration: 0.3}
-    - {body: right_forearm_link, force: [0.0, 15.0, 0.0], point: [0.0, 0.0, 0.1], start_time: 9.0, duration: 0.3}
-    - {body: thorax_link, force: [40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 14.0, duration: 0.3}
+    - {body: thorax_link, force: [-40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 2.8, duration: 0.3}
+    - {body: right_forearm_link, force: [0.0, 15.0, 0.0], point: [0.0, 0.0, 0.1], start_time: 6.8, duration: 0.3}
+    - {body: thorax_link, force: [40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 14.8, duration: 0.3}

@@ -18,19 +18,22 @@ def _max(x):
 
 
 RETURN_BAND_M = 0.005  # "back" = the hand within 5 mm of its goal (issue 7)
+RESPONSE_WINDOW_S = 1.5  # a push's response is looked at until this long after it
 
 
 def push_responses(scenario, t, hand_err) -> list:
     """Per push of the scenario, while the hand has a goal: the hand's deviation from
     its goal before the push (the mean over the 0.5 s before), its peak from the push's
-    start to the next push (or the end), and the time from the push's end until it is
+    start until RESPONSE_WINDOW_S after its end (or the next push), and the time from the push's end until it is
     first back within RETURN_BAND_M after that peak (None: not in that window; the
     tracking of a moving goal may leave the band again later)."""
     pushes = sorted(scenario.disturbances.pushes, key=lambda p: p.start_time)
     out = []
     for k, push in enumerate(pushes):
         start, end = push.start_time, push.start_time + push.duration
-        stop = pushes[k + 1].start_time if k + 1 < len(pushes) else math.inf
+        stop = end + RESPONSE_WINDOW_S
+        if k + 1 < len(pushes):
+            stop = min(stop, pushes[k + 1].start_time)
         before = (t >= start - 0.5) & (t < start) & np.isfinite(hand_err)
         window = (t >= start) & (t < stop) & np.isfinite(hand_err)
         if not window.any():
