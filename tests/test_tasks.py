@@ -448,6 +448,8 @@ def test_follow_hand_holds_the_goal_heading(model, cset):
     model.SetState(q, v, ctx)
     hand = HandBaseTask(kp=1.0, kd=1.0, goal=np.zeros(3))
     task = BaseFollowHandTask(kp=5.0, kd=4.0, hand_task=hand, goal=(0.0, 0.0, 0.3))
+    assert task.Parameters()["heading_kp"] == 0.0  # off by default
+    task.SetParameter("heading_kp", 4.0)
     tick = TickData(model, ctx, 0.0, v, cset.Calc(ctx, FLAT).kinematics)
     kin = task.Kinematics(tick)
     R = model.plant.EvalBodyPoseInWorld(ctx, model.base_body).rotation().matrix()

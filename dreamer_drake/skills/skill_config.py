@@ -57,7 +57,7 @@ class TaskConfig:
     # base_follow_hand task: hand displacement ignored (m), and the stiffness (1/s^2)
     # holding the heading at the goal's yaw (goal: [x, y, yaw], only yaw used; 0 off).
     deadband: float = 0.01
-    heading_kp: float = 4.0
+    heading_kp: float = 0.0
 
 
 @dataclass

@@ -15,10 +15,12 @@ inertia, the bump at the ramp's foot) acts at the hand, ~1 m up, and tips the ro
 forward over its front wheel (measured: the 7 deg scenario fell at the ramp's foot).
 Following, the wheels push the base and the person only displaces the hand a few cm.
 
-The heading is held at the task's goal yaw (the third goal value, world frame): the
-pull on the right hand, 0.22 m off the base's centre line, is a yaw moment, and with
-a damped yaw alone the 7 deg climb turned the base by up to 39 deg and drove it 0.3 m
-sideways (measured, estimator in the loop). heading_kp = 0 leaves the yaw damped.
+An optional heading hold (heading_kp > 0) pulls the yaw to the task's goal yaw (the
+third goal value, world frame). Off by default: the pull on the right hand, 0.22 m off
+the base's centre line, turns the base (up to 0.4-0.9 rad on the ramp, measured), but
+with heading_kp = 4 the yaw swung as much, the 7 deg true-state climb's CoM error rose
+from 2.1 to 3.1 cm and the estimator run still fell: the model predicts the commanded
+yaw acceleration, the simulated robot, whose hand the person holds, does not follow it.
 """
 
 import math
@@ -30,7 +32,7 @@ from dreamer_drake.tasks.base_task import BaseTask
 
 class BaseFollowHandTask(BaseTask):
     # deadband: m of hand displacement ignored; heading_kp: 1/s^2 of the heading hold.
-    extra_parameters = {"deadband": 0.01, "heading_kp": 4.0}
+    extra_parameters = {"deadband": 0.01, "heading_kp": 0.0}
 
     def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
         # hand_task: the HandBaseTask whose goal is the hand's rest point (read at each
