@@ -31,6 +31,7 @@ from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WIRE
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
 from dreamer_drake.model.terrain import TerrainConfig
+from dreamer_drake.robot.sensors import SensorConfig
 from dreamer_drake.robot.simulated_robot import SimulatedRobot
 
 TILT_TOL_DEG = 0.5
@@ -63,15 +64,18 @@ def run_at_rest(model, kind, x, y, yaw, posture, duration=2.0, gains_kp=None):
     builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
     terrain = robot.sim.terrain
     pose = (x, y, yaw)
+    # The level starts are without the map's level calibration (which would start
+    # them on the map's plane): they check the filter's convergence.
+    level = EstimatorConfig(init_from_accelerometer=False, calibrate_accel_bias=False)
     estimators = {
         "default": Estimator(model, initial_pose=pose, terrain=terrain),
-        "level_start": Estimator(model, EstimatorConfig(init_from_accelerometer=False),
-                                 initial_pose=pose, terrain=terrain),
+        "level_start": Estimator(model, level, initial_pose=pose, terrain=terrain),
+        "uncalibrated": Estimator(model, EstimatorConfig(calibrate_accel_bias=False),
+                                  initial_pose=pose, terrain=terrain),
     }
     if gains_kp is not None:
-        estimators["level_start_kp"] = Estimator(
-            model, EstimatorConfig(init_from_accelerometer=False), initial_pose=pose,
-            terrain=terrain)
+        estimators["level_start_kp"] = Estimator(model, level, initial_pose=pose,
+                                                 terrain=terrain)
     for est in estimators.values():
         builder.AddSystem(est)
         builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
@@ -93,6 +97,8 @@ def run_at_rest(model, kind, x, y, yaw, posture, duration=2.0, gains_kp=None):
         out[name] = est.GetOutputPort("estimated_state").Eval(ectx).copy()
         out[name + "_normals"] = est.GetOutputPort("terrain_normals").Eval(ectx).copy()
         out[name + "_status"] = est.GetOutputPort("estimator_status").Eval(ectx)
+        out[name + "_accel_bias"] = ectx.get_discrete_state(0).value()[
+            est.core.layout.acc_bias].copy()
     return out
 
 
@@ -122,6 +128,33 @@ def test_roll_pitch_at_rest_within_half_a_degree(case, request, model):
         assert r[name + "_status"].faults == {}
     if case == "rest_ramp":
         assert true[1] == pytest.approx(-16.0, abs=1.0)  # it is on the ramp
+
+
+@pytest.mark.parametrize("case", ["rest_flat", "rest_ramp"])
+def test_level_calibration_on_the_map(case, request):
+    """Starting at rest on level ground of the terrain map, the default estimator takes
+    the map's plane as the tilt reference and measures the accelerometer bias against
+    it: the bias it found is the simulated sensor's (SensorConfig.accel_bias, 2-3 mg,
+    which tilts an uncalibrated estimate by ~0.1 deg) within 0.6 mg in the plane (the
+    wheels' unequal compression tilts the real base 0.02 deg off the plane, 0.3 mg,
+    taken for bias); the uncalibrated estimator keeps the bias's tilt. On the 16 deg
+    ramp (beyond calibration_max_tilt_deg) there is no calibration. The base height
+    includes the wheels' compression (EstimatorConfig.wheel_deflection)."""
+    r = request.getfixturevalue(case)
+    true = np.degrees(rpy(r["true"][:4]))
+    err = np.abs(np.degrees(rpy(r["uncalibrated"][:4]))[:2] - true[:2])
+    found, actual = r["default_accel_bias"], np.array(SensorConfig().accel_bias)
+    print(f"{case}: accelerometer bias found {found}, actual {actual}; uncalibrated "
+          f"roll/pitch error {err} deg; base z error "
+          f"{1e3 * (r['default'][6] - r['true'][6]):+.2f} mm")
+    assert np.all(r["uncalibrated_accel_bias"] == 0.0)
+    if case == "rest_ramp":
+        assert np.all(found == 0.0)
+        return
+    assert np.abs(found - actual)[:2].max() < 0.006
+    assert err.max() > 0.06
+    for name in ("default", "uncalibrated"):
+        assert abs(r[name][6] - r["true"][6]) < 3e-4  # the deflection is 1.2 mm
 
 
 def test_kp_is_a_live_parameter_and_does_the_converging(rest_ramp):
@@ -233,7 +266,7 @@ def test_odometry_twist_solves_the_constraints(model, source):
         joints = np.setdiff1d(np.arange(model.nv), bv)
         v[bv] = np.linalg.lstsq(J[:, bv], -J[:, joints] @ v[joints], rcond=None)[0]
         assert np.abs(J @ v).max() < 1e-9
-        v_lin, omega = core._Odometry(q, v, n, v[bv[:3]])
+        v_lin, omega, _ = core._Odometry(q, v, n, v[bv[:3]])
         assert np.allclose(v_lin, v[bv[3:]], atol=1e-9)
         assert np.allclose(omega, v[bv[:3]], atol=1e-9)
 

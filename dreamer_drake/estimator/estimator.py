@@ -22,17 +22,26 @@ Per tick (EstimatorCore.Step):
    what the joint could have travelled since; a glitch shorter than that is rejected.
 2. Start-up. Until the first IMU sample with ||accel| - g| <= accel_gate (the bounce
    of a robot just set down is skipped), the estimate is the guess: level, the given
-   heading and position, the joints from the encoders. That sample's tilt gives roll
-   and pitch (init_from_accelerometer; else level), yaw is the given heading. Then
-   the filter and the odometry run; for the first init_samples samples (0.2 s, the
-   start-up window) the filter's kp is raised to kp_startup (10 rad/s: the first
-   sample's noise and the robot's rocking are averaged out in ~0.1 s; not with a level
-   start, which keeps kp) and its integral term is off, and the gyro bias about
-   gravity is measured: the window's mean of (gyro - the wheels' angular velocity
-   from the constraint model), along gravity (calibrate_gyro_bias). Referencing the
-   wheels makes the calibration right even if the robot turns during the window (a
-   controller starting up); the accelerometer-observable part of the bias is left to
-   the integral term. The status is valid from the end of the window.
+   heading and position, the joints from the encoders. From that sample on, the base
+   sits wheel_deflection below the rigid-wheel height (the wheels' compression under
+   the robot's weight). Its roll and pitch: with a terrain map and
+   calibrate_accel_bias (the default), the map's plane under the wheels; the window
+   then runs on the gyro alone (kp 0) and, at its end, the accelerometer bias is the
+   window's mean specific force, minus the base's mean acceleration from the
+   odometry, minus gravity seen from the map's plane (a level calibration: the
+   robot starts at rest on known ground). Without a map: the tilt of that first
+   sample (init_from_accelerometer; else level), then for the first init_samples
+   samples (0.2 s, the start-up window) the filter's kp raised to kp_startup (10
+   rad/s: the first sample's noise and the robot's rocking are averaged out in ~0.1
+   s; not with a level start, which keeps kp). Yaw is the given heading. The integral
+   term is off in the window, and the gyro bias about gravity is measured: the
+   window's mean of (gyro - the wheels' angular velocity from the constraint model),
+   along gravity (calibrate_gyro_bias). Referencing the wheels makes the calibration
+   right even if the robot turns during the window (a controller starting up); the
+   accelerometer-observable part of the bias is left to the integral term. After the
+   window the bias about gravity keeps tracking gyro - wheels (time constant
+   yaw_bias_tau) while the base turns slower than yaw_bias_max_rate. The status is
+   valid from the end of the window.
 3. Orientation: a Mahony complementary filter on SO(3) in the IMU (= base_link) frame,
    with the accelerometer low-passed (time constant tau) in a frame that turns with
    the body (so the low-pass smooths the rollers' vibration without lagging a
@@ -45,14 +54,15 @@ Per tick (EstimatorCore.Step):
    same tau (c = accel_compensation, 0 or 1: removes the base's own acceleration,
    centripetal included, from the gravity reference while driving), the correction
    skipped when ||f| - |a_ref|| > accel_gate. e is linear in f (no f / |f|), so
-   zero-mean vibration averages out instead of biasing the tilt. Defaults: kp = 2
-   rad/s, ki = 0.02 rad/s^2, tau = 0.1 s. At rest f is constant, so the tilt error
-   obeys the PI loop s^2 + kp s + ki = 0 (roots -1.99 and -0.01 rad/s): from a level
-   start on a 16 deg ramp at most 16 deg * exp(-4) = 0.3 deg is left after 2 s, plus
-   the slow mode's ~16 deg * ki / kp^2 = 0.08 deg (measured: 0.14 deg; with
-   init_from_accelerometer, the default, the start is the accelerometer's tilt). Yaw is not observable from
-   gravity: the heading is the integrated gyro (bias about gravity calibrated at
-   start) and drifts with the residual bias.
+   zero-mean vibration averages out instead of biasing the tilt; the integral runs
+   only while |e| < integral_gate (0.01 rad), so a large start-up error does not wind
+   the bias up. Defaults: kp = 2 rad/s, ki = 0.5 rad/s^2, tau = 0.1 s. Near
+   convergence f is constant at rest and the tilt error obeys the PI loop s^2 + kp s
+   + ki = 0 (roots -1.71 and -0.29 rad/s): a constant gyro bias, which would leave
+   bias / kp of tilt (0.05 deg for 0.1 deg/s), is learnt in ~3.4 s. From a level start
+   on a 16 deg ramp the error decays at kp (0.5 s time constant) until the gate opens.
+   Yaw is not observable from gravity: the heading is the integrated gyro, its bias
+   about gravity calibrated at start and then tracked against the wheels (step 2).
 4. Base twist (odometry) through the constraint model: with the new orientation and
    the encoder joint speeds, J_c v = 0 (the 3 rolling + 3 normal rows of
    MakeDreamerConstraints, computed by EstimatorCore.WheelRows without the J̇v terms,
@@ -101,7 +111,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RollPitchYaw
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -122,8 +132,14 @@ class EstimatorGains:
     # time constant 1 / kp.
     kp: float = 2.0
     # Integral gain (rad/s^2): gyro bias estimation from the same error (roll/pitch
-    # axes; the bias about gravity is not observable).
-    ki: float = 0.02
+    # axes; the bias about gravity is not observable). With kp 2 the loop's roots are
+    # -1.71 and -0.29 rad/s: a constant gyro bias (which at kp alone leaves a tilt
+    # error of bias / kp, 0.05 deg for 0.1 deg/s) is learnt in ~3.4 s.
+    ki: float = 0.5
+    # The integral runs only while the tilt error |e| (rad) is under this: a large
+    # error is a transient (a level start on a ramp), not a bias, and integrating it
+    # would wind the bias up.
+    integral_gate: float = 0.01
     # Proportional gain during the startup window (rad/s; with init_from_accelerometer):
     # the first sample's tilt is averaged with time constant 1 / kp_startup.
     kp_startup: float = 10.0
@@ -166,6 +182,28 @@ class EstimatorConfig:
     # velocity; False: zero); the bias about the other two axes is estimated by the
     # filter's integral term.
     calibrate_gyro_bias: bool = True
+    # Accelerometer bias from the start-up window, with a terrain map only: the robot
+    # starts at rest on the map, so the base's tilt is the map's plane and the window's
+    # mean specific force minus gravity in that frame is the bias (a level calibration;
+    # 2-3 mg of bias tilt the estimate 0.1-0.2 deg, ~2 mm at the hand). The start's
+    # roll and pitch are then the map's. Without a map, or where the map's plane under
+    # the start is tilted more than calibration_max_tilt_deg: no calibration (on a
+    # slope the wheels' unequal compression tilts the base off the plane: 0.2 deg at
+    # 16 deg, measured, which would be taken for bias; on level ground 0.02 deg).
+    calibrate_accel_bias: bool = True
+    calibration_max_tilt_deg: float = 2.0
+    # Gyro bias about gravity tracked while running: low-passed (time constant
+    # yaw_bias_tau, s; 0: off; 3 s: the gyro's noise leaves 4e-5 rad/s) difference of the gyro and the wheels' angular velocity
+    # (J_c v = 0) along gravity, updated only while the wheels turn the base slower than
+    # yaw_bias_max_rate (rad/s), so the odometry's ~1 % scale error on a turn does not
+    # enter. Keeps the heading from drifting with the start-up calibration's residual.
+    yaw_bias_tau: float = 3.0
+    yaw_bias_max_rate: float = 0.05
+    # Static compression of each wheel under the robot's weight (m): the base sits this
+    # much lower than the rigid-wheel kinematics put it. Measured on the simulated
+    # rollers (SAP contact, 10 spheres): 1.2 mm (base z at rest -1.17 to -1.26 mm); on
+    # hardware, measure the base height on the floor. Applied to the start pose.
+    wheel_deflection: float = 0.0012
     # Base angular velocity: "gyro" (bias-corrected gyro) or "constraints" (J_c v = 0).
     angular_velocity_source: str = "gyro"
     # Default filter gains (run-time parameters of the context).
@@ -200,6 +238,14 @@ class EstimatorConfig:
         if not (self.gyro_max > 0 and self.encoder_margin >= 1 and self.encoder_floor >= 0):
             raise ValueError(f"{where}: need gyro_max > 0, encoder_margin >= 1, "
                              "encoder_floor >= 0")
+        for name in ("yaw_bias_tau", "yaw_bias_max_rate", "wheel_deflection",
+                     "calibration_max_tilt_deg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
+        if self.wheel_deflection > 0.02:
+            raise ValueError(f"{where}.wheel_deflection: {self.wheel_deflection} m is not a "
+                             "wheel's compression (at most 0.02 m)")
         self.gains.Validate(f"{where}.gains")
 
 
@@ -229,7 +275,7 @@ class _Layout:
 
     def __init__(self, nq, nv, n_enc):
         sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3), ("v_lin_prev", 3),
-                 ("acc_lp", 3), ("acc_f", 3), ("enc_q", n_enc), ("enc_v", n_enc), ("enc_since", n_enc),
+                 ("acc_lp", 3), ("acc_f", 3), ("acc_bias", 3), ("enc_q", n_enc), ("enc_v", n_enc), ("enc_since", n_enc),
                  ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
                  ("init_gyro", 3), ("started", 1), ("initialized", 1)]
         start = 0
@@ -412,6 +458,7 @@ class EstimatorCore:
                              f"({SENSOR_BUNDLE_SIZE},)")
         gyro, acc = bundle[B.gyro], bundle[B.accelerometer]
         imu_ok = self._CheckImu(s, gyro, acc, active, messages)
+        acc = acc - s[L.acc_bias]  # zero until calibrated
         enc_q, enc_v, enc_ok = self._CheckEncoders(
             s, bundle[B.encoder_positions], bundle[B.encoder_velocities], active, messages,
             check_jumps=s[L.initialized][0] > 0.5)
@@ -423,6 +470,10 @@ class EstimatorCore:
         q[self._q_thorax] = q[self._q_hip]  # the wire
         v[self._v_thorax] = v[self._v_hip]
         x0, y0, z0, yaw0 = initial_pose
+        # Tilt reference of the start: the map's plane (then the accelerometer's bias is
+        # measured against it), else the accelerometer.
+        map_tilt = (c.calibrate_accel_bias and self.terrain is not None
+                    and self._MapIsLevel(x0, y0))
         gated = imu_ok and abs(float(np.linalg.norm(acc)) - GRAVITY) <= gains.accel_gate
         if s[L.started][0] < 0.5:
             if not gated:
@@ -434,11 +485,15 @@ class EstimatorCore:
                 s[L.q], s[L.v] = q, v
                 s[L.normals] = self._Normals(q)
                 return s
-            roll, pitch = (roll_pitch_from_specific_force(acc) if c.init_from_accelerometer
-                           else (0.0, 0.0))
-            quat = RollPitchYaw(roll, pitch, yaw0).ToQuaternion()
+            q[self._pos] = [x0, y0, z0 - c.wheel_deflection]
+            if map_tilt:
+                q[self._quat] = [math.cos(0.5 * yaw0), 0.0, 0.0, math.sin(0.5 * yaw0)]
+                quat = RotationMatrix(self._MapOrientation(q, self._Normals(q))).ToQuaternion()
+            else:
+                roll, pitch = (roll_pitch_from_specific_force(acc)
+                               if c.init_from_accelerometer else (0.0, 0.0))
+                quat = RollPitchYaw(roll, pitch, yaw0).ToQuaternion()
             q[self._quat] = [quat.w(), quat.x(), quat.y(), quat.z()]
-            q[self._pos] = [x0, y0, z0]
             s[L.acc_f] = acc
             s[L.started] = 1.0
             s[L.normals] = self._Normals(q)
@@ -446,7 +501,9 @@ class EstimatorCore:
         kp, ki = gains.kp, gains.ki
         if startup:
             ki = 0.0
-            if c.init_from_accelerometer:
+            if map_tilt:
+                kp = 0.0  # the accelerometer's bias is not known yet: gyro only
+            elif c.init_from_accelerometer:
                 kp = max(kp, gains.kp_startup)
         # Orientation (Mahony).
         quat = q[self._quat]
@@ -467,7 +524,8 @@ class EstimatorCore:
                 # Linear in f (not f / |f|): zero-mean vibration averages out.
                 e = _cross(f, R.T @ a_ref) / (a_ref_norm * a_ref_norm)
                 w_c += kp * e
-                s[L.bias] -= ki * e * dt
+                if float(np.linalg.norm(e)) < gains.integral_gate:
+                    s[L.bias] -= ki * e * dt
             quat = quat_multiply(quat, quat_exp(w_c, dt))
             quat /= np.linalg.norm(quat)
             q[self._quat] = quat
@@ -480,7 +538,7 @@ class EstimatorCore:
             # the wheels' angular velocity (the constraint model), along gravity. The
             # accelerometer-observable part is left to the integral term: a robot
             # settling on its rollers rocks, and its rocking rate is not the bias.
-            _, omega_c = self._Odometry(q, v, s[L.normals], None, "constraints")
+            _, _, omega_c = self._Odometry(q, v, s[L.normals], None, "constraints")
             if gated:
                 s[L.init_count] += 1
                 s[L.init_acc] += acc
@@ -488,13 +546,27 @@ class EstimatorCore:
             n = s[L.init_count][0]
             if n >= c.init_samples:
                 g_dir = s[L.init_acc] / np.linalg.norm(s[L.init_acc])
+                if map_tilt:
+                    R = self._MapOrientation(q, s[L.normals])
+                    quat = RotationMatrix(R).ToQuaternion()
+                    q[self._quat] = [quat.w(), quat.x(), quat.y(), quat.z()]
+                    g_ref = R.T @ np.array([0.0, 0.0, GRAVITY])
+                    s[L.acc_bias] = s[L.init_acc] / n - g_ref
+                    s[L.acc_f] = g_ref
+                    g_dir = g_ref / GRAVITY
                 mean = s[L.init_gyro] / n
                 s[L.bias] = (mean @ g_dir) * g_dir if c.calibrate_gyro_bias else 0.0
                 s[L.initialized] = 1.0
         # Base twist from the constraint model, position by integration.
         if wheels_ok:
             source = c.angular_velocity_source if imu_ok else "constraints"
-            v_lin, omega = self._Odometry(q, v, s[L.normals], omega_world, source)
+            v_lin, omega, omega_c = self._Odometry(q, v, s[L.normals], omega_world, source)
+            if (imu_ok and not startup and c.yaw_bias_tau > 0
+                    and float(np.linalg.norm(omega_c)) < c.yaw_bias_max_rate):
+                # Gyro bias along gravity (body frame) towards gyro - wheels' rate.
+                up = R[2, :]
+                r = (gyro - R.T @ omega_c - s[L.bias]) @ up
+                s[L.bias] += (dt / c.yaw_bias_tau) * r * up
             if not imu_ok:
                 # No usable IMU sample: dead-reckon the orientation with the wheels'
                 # angular velocity (the yaw rate on a plane) rather than hold it.
@@ -506,6 +578,11 @@ class EstimatorCore:
             v[self._J_lin] = v_lin
             q[self._pos] = q[self._pos] + v_lin * dt
             a_raw = (v_lin - s[L.v_lin_prev]) / dt
+            if startup and gated:
+                # The window's mean specific force is gravity plus the base's mean
+                # acceleration (a controller starting up moves the base a few mm/s):
+                # removed here, it does not enter the accelerometer bias.
+                s[L.init_acc] -= R.T @ a_raw
             alpha = dt / (gains.accel_filter_tau + dt)
             s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
             s[L.v_lin_prev] = v_lin
@@ -542,20 +619,37 @@ class EstimatorCore:
         return rows
 
     def _Odometry(self, q, v, normals, omega_world, source=None):
-        """Base (linear velocity, angular velocity) in world from J_c v = 0; source
-        "gyro": the angular velocity is omega_world, "constraints": solved for too."""
+        """Base (linear velocity, angular velocity) in world from J_c v = 0, and the
+        angular velocity of the constraints alone; source "gyro": the angular velocity
+        is omega_world, "constraints": the constraints' one."""
         source = source or self.config.angular_velocity_source
         J = self.WheelRows(q, normals)
         rhs = -J[:, self._joint_cols] @ v[self._joint_cols]
         J_b = J[:, self._base_v]
+        twist = np.linalg.solve(J_b, rhs)
         if source == "gyro":
             # Least squares by the normal equations (A is 6 x 3 and well conditioned:
             # the wheels' rolling and normal directions span the three axes).
             A = J_b[:, 3:6]
             v_lin = np.linalg.solve(A.T @ A, A.T @ (rhs - J_b[:, 0:3] @ omega_world))
-            return v_lin, omega_world
-        twist = np.linalg.solve(J_b, rhs)
-        return twist[3:6], twist[0:3]
+            return v_lin, omega_world, twist[0:3]
+        return twist[3:6], twist[0:3], twist[0:3]
+
+    def _MapIsLevel(self, x, y) -> bool:
+        """Whether the map's plane at (x, y) is level enough for the calibration."""
+        n = np.asarray(self.terrain.normal(x, y), float)
+        tilt = math.degrees(math.acos(min(1.0, abs(n[2]) / np.linalg.norm(n))))
+        return tilt <= self.config.calibration_max_tilt_deg
+
+    def _MapOrientation(self, q, normals) -> np.ndarray:
+        """The base orientation on the map's plane under the wheels (z along the mean
+        of the wheels' normals) with the heading of q."""
+        n = normals.reshape(3, 3).mean(axis=0)
+        n /= np.linalg.norm(n)
+        x = quat_to_matrix(q[self._quat])[:, 0]
+        x = x - (x @ n) * n
+        x /= np.linalg.norm(x)
+        return np.column_stack([x, _cross(n, x), n])
 
     def _Normals(self, q) -> np.ndarray:
         R = quat_to_matrix(q[self._quat])
