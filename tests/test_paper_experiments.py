@@ -7,8 +7,12 @@ the suite (stated per test); the full-length runs and their figures are in READM
     in 6 s, then held): no fall, CoM error <= 3 cm (issue target), climbed >= 0.7 m
     up the ramp (the paper: about 0.9 m; the full run: 0.86 m), base speed <= 0.5 m/s
     (the follow task's limit) and the wheels slipping (> 5 cm/s) under 5 % of the time;
-  * hand square (diagrams/hand_rectangle.yaml), true state: the first two sides (1 s
-    + 6 s): RMS <= 1 mm, max <= 3 mm (issue targets).
+  * hand square (diagrams/hand_rectangle.yaml), as the scenario runs (estimator in the
+    loop, sensor noise and biases on): the first two sides (1 s + 6 s): RMS <= 1 mm,
+    max <= 3 mm (issue targets), the hand measured in the true state;
+  * upper-body compliance (diagrams/upper_body_compliance.yaml), estimator in the loop,
+    the first 8.7 s (two table points, the torso and the forearm pushes): no fall, each
+    push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s.
 """
 
 from pathlib import Path
@@ -45,11 +49,31 @@ def test_slope_7deg_one_climb_true_state():
     assert m["wheel_slip_fraction"] < 0.05, m
 
 
-def test_hand_square_two_sides_true_state():
-    s = scenario("hand_rectangle", ["state_source=true_state", "duration=7.0"])
+def test_hand_square_two_sides_with_the_estimator():
+    s = scenario("hand_rectangle", ["duration=7.0"])
+    assert s.state_source == "estimator"
     m = run(scenario=s, progress=False).metrics
     print(f"\nhand square, two sides: RMS {m['hand_error_rms_m'] * 1000:.3f} mm, max "
           f"{m['hand_error_max_m'] * 1000:.3f} mm")
     assert m["fell"] is False
     assert m["hand_error_rms_m"] <= 0.001, m
     assert m["hand_error_max_m"] <= 0.003, m
+
+
+def test_upper_body_compliance_first_two_pushes_with_the_estimator():
+    """The table-touching run as the scenario runs (estimator in the loop) up to 8.7 s:
+    the torso push at 2.8 s and the forearm push at 6.8 s, each 0.3 s, looked at for
+    1.5 s (metrics.RESPONSE_WINDOW_S). The robot yields and resumes: no fall, the hand
+    within 5 cm of its point during each push and back within 5 mm afterwards."""
+    s = scenario("upper_body_compliance", ["duration=8.7"])
+    assert s.state_source == "estimator"
+    m = run(scenario=s, progress=False).metrics
+    pushes = m["push_responses"]
+    for p in pushes:
+        print(f"\n{p['body']} at {p['start_time_s']} s: peak {p['peak_deviation_m'] * 1e3:.1f} "
+              f"mm, back within 5 mm after {p['return_time_s']} s")
+    assert m["fell"] is False, m
+    assert [p["body"] for p in pushes] == ["thorax_link", "right_forearm_link"]
+    for p in pushes:
+        assert p["peak_deviation_m"] <= 0.05, p
+        assert p["return_time_s"] is not None and p["return_time_s"] <= 1.0, p

@@ -9,7 +9,8 @@ the null space of the 7 constraint rows (J_c v = 0), so that the state is one th
 robot can be in. Flat terrain. The skill is the paper's CoM > hand-base > posture
 (paper_skills gains: CoM with its velocity and acceleration saturation), with
 apply_torque_limits=False so that no limiter couples the levels (the limiter is tested
-on its own below).
+on its own below) and the joint-limit guard off (random states put joints in its
+zones; its torque is outside the hierarchy, tests/test_joint_limit_guard.py).
 
 "Predicted" accelerations are result.PredictedAccelerations() (the control model's
 constrained accelerations under the output torque). They are also checked against an
@@ -43,6 +44,7 @@ from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.controller import (
     ControllerMemory, Level, Skill, WholeBodyControl, WholeBodyController)
 from dreamer_drake.controller import paper_skills
+from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, UPPER_BODY_JOINTS, WHEEL_JOINTS
 from dreamer_drake.tasks import ComTask, HandBaseTask, HandPositionTask, JointTask, PostureTask
@@ -65,7 +67,8 @@ def model():
 
 @pytest.fixture(scope="module")
 def control(model):
-    return WholeBodyControl(model, apply_torque_limits=False)
+    return WholeBodyControl(model, apply_torque_limits=False,
+                            joint_limit_guard=JointLimitGuardConfig(enabled=False))
 
 
 @pytest.fixture(scope="module")
@@ -343,7 +346,8 @@ def test_hand_goal_out_of_reach_in_world_is_infeasible_and_harmless(model, contr
 
 @pytest.fixture(scope="module")
 def limited(model):
-    return WholeBodyControl(model, apply_torque_limits=True)
+    return WholeBodyControl(model, apply_torque_limits=True,
+                            joint_limit_guard=JointLimitGuardConfig(enabled=False))
 
 
 @pytest.fixture(scope="module")

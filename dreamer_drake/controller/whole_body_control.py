@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.controller.joint_limit_guard import JointLimitGuard, JointLimitGuardConfig
 from dreamer_drake.controller.posture_law import (
     ProjectorHistory, weighted_posture_command)
 from dreamer_drake.controller.torque_limits import limit_by_priority
@@ -52,6 +53,8 @@ class ControlStatus:
     fault: str = ""
     levels: list = field(default_factory=list)
     saturated: bool = False  # the torque limiter acted
+    # Motors the joint-limit guard acted on this tick (ACTUATED_JOINTS names).
+    joint_limit_guard: tuple = ()
     clipped: bool = False  # even the first level alone exceeded the limits
 
     def __deepcopy__(self, memo):
@@ -100,8 +103,10 @@ class WholeBodyControl:
 
     def __init__(self, model, *, wheel_damping: float = 2.0,
                  projector_filter_tau: float = DEFAULT_PROJECTOR_FILTER_TAU,
-                 apply_torque_limits: bool = True):
+                 apply_torque_limits: bool = True,
+                 joint_limit_guard: JointLimitGuardConfig | None = None):
         self.model = model
+        self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.constraints = MakeDreamerConstraints(model)
         self.limits = model.indices.effort_limits.copy()
         self.wheel_damping = wheel_damping  # N m s/rad, used by the safe output
@@ -254,8 +259,17 @@ class WholeBodyControl:
                 t3 = time.perf_counter()
                 timing["levels"].append(t3 - t2)
                 t2 = t3
+        # The joint-limit guard on top, first in priority for the torque limiter.
+        guard = self.joint_limit_guard.Torque(q, v, np.diag(dyn.A))
+        guarded = np.flatnonzero(guard)
+        if guarded.size:
+            result.status.joint_limit_guard = tuple(ACTUATED_JOINTS[k] for k in guarded)
+            tau = tau + guard
         if self.apply_torque_limits:
-            tau, alphas, clipped = limit_by_priority(result.level_torques, self.limits)
+            first = [guard] if guarded.size else []
+            tau, alphas, clipped = limit_by_priority(first + result.level_torques,
+                                                     self.limits)
+            alphas = alphas[len(first):]
             for st, alpha in zip(result.status.levels, alphas):
                 st.torque_scale = float(alpha)
                 if alpha < 1.0:

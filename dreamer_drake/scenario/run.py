@@ -114,7 +114,7 @@ def build(scenario, meshcat=None):
         model, skills, initial_skill=scenario.initial_skill,
         period=scenario.controller_period, safety=scenario.safety,
         state_source=scenario.state_source, estimator_config=scenario.estimator,
-        terrain_map=terrain_map,
+        terrain_map=terrain_map, joint_limit_guard=scenario.joint_limit_guard,
         upper_body_enabled=scenario.upper_body_enabled,
         base_enabled=scenario.base_enabled,
         initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg))))

@@ -16,6 +16,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
+from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.estimator.estimator import EstimatorConfig
 from dreamer_drake.robot.sensors import SensorConfig
 from dreamer_drake.scenario.disturbances import DisturbancesConfig
@@ -72,6 +73,9 @@ class Scenario:
     # Operator events over time (enable_upper_body, enable_base, start_skill, ...).
     events: list[OperatorEvent] = field(default_factory=list)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    # The controller's joint-limit guard (repelling torque near the position limits;
+    # optional speed damper).
+    joint_limit_guard: JointLimitGuardConfig = field(default_factory=JointLimitGuardConfig)
     disturbances: DisturbancesConfig = field(default_factory=DisturbancesConfig)
     # Metrics to report (empty: all that apply); names from METRIC_NAMES.
     metrics: list[str] = field(default_factory=list)
@@ -94,6 +98,7 @@ class Scenario:
             raise ValueError(f"{where}.log_period: must be > 0 s")
         self.terrain.Validate(f"{where}.terrain")
         self.estimator.Validate(f"{where}.estimator")
+        self.joint_limit_guard.Validate(f"{where}.joint_limit_guard")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
             raise ValueError(f"{where}.metrics: unknown {unknown}, allowed {list(METRIC_NAMES)}")
