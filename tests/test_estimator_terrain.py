@@ -2,7 +2,9 @@
 16 deg ramp: the robot drives open loop from the flat board up onto the ramp, with two
 estimators on the same sensor bundle, one with the terrain map (the simulated robot's
 Terrain) and one without (base plane). The truth is SimulatedRobot's
-true_terrain_normals (the terrain's normal under each true wheel centre).
+true_terrain_normals (Terrain.wheel_normal at each true wheel centre: the ramp's from
+where the rollers first touch it, r tan(angle / 2) + the rollers' 11 mm offset before
+the foot; the estimator's map switches at R tan(angle / 2), its wheel's radius).
 
 Stated behaviour, checked here (logged every 10 ms):
   * base plane, all wheels on one plane (flat board or ramp; after initialization,
@@ -13,11 +15,14 @@ Stated behaviour, checked here (logged every 10 ms):
     wheel alone on its surface; the test also checks the error does reach 8 deg (the
     transition really was straddled);
   * map: exact (1e-9) wherever the estimated wheel centre is on the same side of the
-    edge as the true one; wrong (by the full 16 deg) only while the wheel centre is
-    within the odometry's position error (+1 cm) of the edge.
+    switch as the true one; wrong (by the full 16 deg) only while the wheel centre is
+    within the odometry's position error (+1 cm) of the foot's switching zone (the
+    two switch points).
 The figures (max and mean errors, time spent wrong) are printed.
 """
 
+
+import math
 
 import numpy as np
 import pytest
@@ -138,7 +143,12 @@ def test_map_normals_are_exact_except_at_the_edge(straddle_run):
     idx = r["model"].indices
     p_err = np.abs(r["map_state"][idx.base_q[4]] - r["true"][idx.base_q[4]])
     wrong = err > 1e-6
-    dist_to_edge = np.abs(r["wheel_x"] - r["ramp_foot"])
+    # The switching zone: from the sim's switch (the rollers' first touch) to the map's.
+    a, R = math.radians(SLOPE_DEG), r["model"].wheel_radius[0]
+    rollers = SimulatedPlantConfig().rollers
+    zone = (r["ramp_foot"] - rollers.radius * math.tan(0.5 * a) - (R - rollers.radius),
+            r["ramp_foot"] - R * math.tan(0.5 * a))
+    dist_to_edge = np.maximum(0.0, np.maximum(zone[0] - r["wheel_x"], r["wheel_x"] - zone[1]))
     print(f"map: wrong for {wrong.any(axis=0).sum() * LOG:.2f} s in all (a wheel on the "
           f"other side of the edge; max base x error {p_err.max() * 1000:.1f} mm); where "
           f"right, max error {err[~wrong].max() if (~wrong).any() else 0.0:.2e} deg")

@@ -128,3 +128,31 @@ def test_flat_board_and_joint_without_step(ramp16):
     assert terrain.height(x_mid, y_out) == 0.0
     dist, _, name = nearest(query, [x_mid, y_out, d])
     assert dist == pytest.approx(d, abs=1e-9) and "floor" in name
+
+
+@pytest.mark.parametrize("slope", [7.0, 16.0])
+def test_wheel_normal_switches_where_the_wheel_first_touches_the_ramp(slope):
+    """Terrain.wheel_normal gives the ramp's normal from where a sphere of radius r
+    resting on the board (centre at height r, `lead` ahead of the wheel centre) first
+    touches the ramp's plane: found here by bisection on the sphere's distance to that
+    plane, not from the formula."""
+    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=slope))
+    a, foot = math.radians(slope), terrain.ramp_foot_x
+    n_ramp = np.array([-math.sin(a), math.cos(a)])
+    r, lead = 0.09, 0.011
+
+    def touches(x):  # the sphere's centre at x + lead, height r
+        return n_ramp @ (np.array([x + lead, r]) - np.array([foot, 0.0])) <= r
+
+    lo, hi = foot - 0.2, foot
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if touches(mid) else (mid, hi)
+    for x in (hi - 1e-6, hi + 1e-6):
+        n = terrain.wheel_normal(x, 0.0, r, lead)
+        on_ramp = abs(n[0]) > 0
+        assert on_ramp == touches(x), (x, n)
+    assert foot - hi > 0.005  # it switches before the foot, unlike normal(x, y)
+    assert terrain.normal(hi + 1e-6, 0.0)[0] == 0.0
+    # Off the ramp's width: the floor.
+    assert terrain.wheel_normal(foot + 0.1, 10.0, r, lead)[2] == 1.0

@@ -658,9 +658,14 @@ class EstimatorCore:
         plant, ctx = self.model.plant, self._ctx
         plant.SetPositions(ctx, q)
         out = []
-        for body in self._wheel_bodies:
+        wheel_normal = getattr(self.terrain, "wheel_normal", None)
+        for i, body in enumerate(self._wheel_bodies):
             p = plant.EvalBodyPoseInWorld(ctx, body).translation()
-            n = np.asarray(self.terrain.normal(p[0], p[1]), float)
+            # A map that knows wheels (model.terrain.Terrain) gives the surface the
+            # wheel rolls on; else the normal under its centre.
+            n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius)
+                           if wheel_normal is not None else self.terrain.normal(p[0], p[1]),
+                           float)
             out.append(n / np.linalg.norm(n))
         return np.concatenate(out)
 

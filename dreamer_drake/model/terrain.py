@@ -118,6 +118,25 @@ class Terrain:
             return np.array([-math.sin(a), 0.0, math.cos(a)])
         return np.array([0.0, 0.0, 1.0])
 
+    def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0) -> np.ndarray:
+        """The normal of the surface a wheel centred over (x, y) rolls on; its contact
+        surface is a sphere of `radius` whose centre may sit up to `lead` ahead of the
+        wheel's centre (the simulated rollers: spheres of 0.09 m, 11 mm off the axle;
+        a plain wheel: its radius, lead 0). At the ramp's foot (a concave edge) the
+        wheel touches the ramp from radius * tan(angle / 2) + lead before the foot,
+        while still on the board: from there it can only move on by climbing, so its
+        rolling constraint is the ramp's. With the normal under its centre
+        (normal(x, y), switching at the foot) a controller plans that wheel to roll on
+        along the board into the ramp (measured: a rear wheel stuck against the foot
+        on a 10 deg climb)."""
+        a = self.ramp_angle()
+        if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
+            start = self.ramp_foot_x - radius * math.tan(0.5 * a) - lead
+            x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
+            if start <= x <= x_top:
+                return np.array([-math.sin(a), 0.0, math.cos(a)])
+        return self.normal(x, y)
+
     def distance_along_ramp(self, x: float) -> float:
         """Distance travelled up the ramp's surface for a point at ground-plane x."""
         a = self.ramp_angle()

@@ -28,9 +28,10 @@ from dreamer_drake.robot.sensors import AddSimulatedSensors, SensorConfig
 
 
 class TrueTerrainNormals(LeafSystem):
-    """The terrain normal under each wheel, from the terrain model and the plant state."""
+    """The terrain normal under each wheel, from the terrain model and the plant state
+    (Terrain.wheel_normal: at the ramp's foot, the ramp's from the wheel's first touch)."""
 
-    def __init__(self, sim):
+    def __init__(self, sim, roller_radius: float):
         super().__init__()
         self._sim = sim
         self._plant = sim.plant
@@ -39,6 +40,9 @@ class TrueTerrainNormals(LeafSystem):
         self._wheels = [sim.plant.GetJointByName(n, sim.model_instance).child_body()
                         for n in WHEEL_JOINTS]
         self.DeclareVectorOutputPort("terrain_normals", 9, self._Calc)
+        # The rollers' contact spheres and how far their centres sit off the axle.
+        self._roller_radius = roller_radius
+        self._lead = sim.wheel_radius - roller_radius
 
     def _Calc(self, context, output):
         terrain = self._sim.terrain
@@ -51,7 +55,7 @@ class TrueTerrainNormals(LeafSystem):
         out = []
         for body in self._wheels:
             p = self._plant.EvalBodyPoseInWorld(self._ctx, body).translation()
-            out.append(terrain.normal(p[0], p[1]))
+            out.append(terrain.wheel_normal(p[0], p[1], self._roller_radius, self._lead))
         output.SetFromVector(np.concatenate(out))
 
 
@@ -78,7 +82,8 @@ class SimulatedRobot(Diagram):
             self.sim.indices, self.control_model_indices))
         builder.Connect(plant.get_state_output_port(), state_map.get_input_port())
         builder.ExportOutput(state_map.get_output_port(), "true_state")
-        normals = builder.AddNamedSystem("true_terrain_normals", TrueTerrainNormals(self.sim))
+        normals = builder.AddNamedSystem("true_terrain_normals", TrueTerrainNormals(
+            self.sim, self.config.rollers.radius))
         builder.Connect(plant.get_state_output_port(), normals.get_input_port())
         builder.ExportOutput(normals.get_output_port(), "true_terrain_normals")
         builder.ExportOutput(plant.get_state_output_port(), "plant_state")
