@@ -6,11 +6,12 @@ posture).
 
   * guard off: the joint reaches the plant's hard stop (within 5 mrad of it)
     and overspeeds (peak over 1.5 x the rated speed): the test can tell;
-  * guard on (its speed damper on too, beyond 2 x the rated speed): the joint stays at least 10 mrad inside the stop (its spring's
-    equilibrium against the task's ~30 rad/s^2 there: ~70 mrad) and its peak speed
-    under 3.5 x the rated speed and 35 % of the unguarded peak (the speed guard is a
-    damper of 200 /s on the speed beyond 2 x the rated one, not a hard limit: against
-    the task's 180 rad/s^2 at the start it lets ~0.9 rad/s of excess through);
+  * guard on (its speed damper on too, beyond 2 x the rated speed): the joint stays at
+    least 10 mrad inside the stop (its spring's equilibrium against the task's ~30
+    rad/s^2 there: ~70 mrad) and its peak speed under 3.5 x the rated speed and 35 %
+    of the unguarded peak (the speed guard is a damper of 200 /s on the speed beyond 2
+    x the rated one, not a hard limit: against the task's 180 rad/s^2 at the start it
+    lets ~0.9 rad/s of excess through);
   * the guard's torque is zero away from the limits and continuous at a zone's edge.
 """
 

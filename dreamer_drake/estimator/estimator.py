@@ -40,7 +40,8 @@ Per tick (EstimatorCore.Step):
    right even if the robot turns during the window (a controller starting up); the
    accelerometer-observable part of the bias is left to the integral term. After the
    window the bias about gravity keeps tracking gyro - wheels (time constant
-   yaw_bias_tau) while the base turns slower than yaw_bias_max_rate. The status is
+   yaw_bias_tau) while the base is near standstill (yaw_bias_max_rate,
+   yaw_bias_max_speed). The status is
    valid from the end of the window.
 3. Orientation: a Mahony complementary filter on SO(3) in the IMU (= base_link) frame,
    with the accelerometer low-passed (time constant tau) in a frame that turns with
@@ -193,12 +194,16 @@ class EstimatorConfig:
     calibrate_accel_bias: bool = True
     calibration_max_tilt_deg: float = 2.0
     # Gyro bias about gravity tracked while running: low-passed (time constant
-    # yaw_bias_tau, s; 0: off; 3 s: the gyro's noise leaves 4e-5 rad/s) difference of the gyro and the wheels' angular velocity
-    # (J_c v = 0) along gravity, updated only while the wheels turn the base slower than
-    # yaw_bias_max_rate (rad/s), so the odometry's ~1 % scale error on a turn does not
-    # enter. Keeps the heading from drifting with the start-up calibration's residual.
+    # yaw_bias_tau, s; 0: off; 3 s: the gyro's noise leaves 4e-5 rad/s) difference of the
+    # gyro and the wheels' angular velocity (J_c v = 0) along gravity, updated only while
+    # the wheels turn the base slower than yaw_bias_max_rate (rad/s) and move it slower
+    # than yaw_bias_max_speed (m/s): near standstill, so neither the odometry's ~1 % scale
+    # error on a turn nor the wheels' skid while driving enters (measured: learning while
+    # climbing the 7 deg ramp drifted the heading 6 deg in 30 s). Keeps the heading from
+    # drifting with the start-up calibration's residual.
     yaw_bias_tau: float = 3.0
     yaw_bias_max_rate: float = 0.05
+    yaw_bias_max_speed: float = 0.02
     # Static compression of each wheel under the robot's weight (m): the base sits this
     # much lower than the rigid-wheel kinematics put it. Measured on the simulated
     # rollers (SAP contact, 10 spheres): 1.2 mm (base z at rest -1.17 to -1.26 mm); on
@@ -238,8 +243,8 @@ class EstimatorConfig:
         if not (self.gyro_max > 0 and self.encoder_margin >= 1 and self.encoder_floor >= 0):
             raise ValueError(f"{where}: need gyro_max > 0, encoder_margin >= 1, "
                              "encoder_floor >= 0")
-        for name in ("yaw_bias_tau", "yaw_bias_max_rate", "wheel_deflection",
-                     "calibration_max_tilt_deg"):
+        for name in ("yaw_bias_tau", "yaw_bias_max_rate", "yaw_bias_max_speed",
+                     "wheel_deflection", "calibration_max_tilt_deg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
@@ -275,7 +280,8 @@ class _Layout:
 
     def __init__(self, nq, nv, n_enc):
         sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3), ("v_lin_prev", 3),
-                 ("acc_lp", 3), ("acc_f", 3), ("acc_bias", 3), ("enc_q", n_enc), ("enc_v", n_enc), ("enc_since", n_enc),
+                 ("acc_lp", 3), ("acc_f", 3), ("acc_bias", 3), ("enc_q", n_enc),
+                 ("enc_v", n_enc), ("enc_since", n_enc),
                  ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
                  ("init_gyro", 3), ("started", 1), ("initialized", 1)]
         start = 0
@@ -562,7 +568,8 @@ class EstimatorCore:
             source = c.angular_velocity_source if imu_ok else "constraints"
             v_lin, omega, omega_c = self._Odometry(q, v, s[L.normals], omega_world, source)
             if (imu_ok and not startup and c.yaw_bias_tau > 0
-                    and float(np.linalg.norm(omega_c)) < c.yaw_bias_max_rate):
+                    and float(np.linalg.norm(omega_c)) < c.yaw_bias_max_rate
+                    and float(np.linalg.norm(v_lin)) < c.yaw_bias_max_speed):
                 # Gyro bias along gravity (body frame) towards gyro - wheels' rate.
                 up = R[2, :]
                 r = (gyro - R.T @ omega_c - s[L.bias]) @ up
