@@ -323,3 +323,34 @@ def test_in_the_controller_system(model):
     x = cs.GetOutputPort("estimated_state").Eval(ctx)
     assert np.allclose(x[model.indices.base_q[4:7]], [0.1, 0.2, 0.0])
     assert math.degrees(rpy(x[:4])[2]) == pytest.approx(math.degrees(0.3))
+
+
+def test_heading_bias_tracked_at_standstill(model):
+    """Standing still for 10 s (sensor noise and the gyro's 0.0015 rad/s bias about z
+    on): the start-up window's calibration leaves a residual bias (its 0.2 s mean of
+    the gyro noise) that drifts the heading linearly; tracking the bias against the
+    wheels' angular velocity at standstill (yaw_bias_tau 3 s, the default) removes it.
+    Both estimators read the same bundle; the heading errors are printed."""
+    builder = DiagramBuilder()
+    robot = builder.AddSystem(SimulatedRobot(SimulatedPlantConfig()))
+    hold = builder.AddSystem(HoldAndDrive(model))
+    builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
+    ests = {"tracked": Estimator(model, initial_pose=(0.0, 0.0, 0.0)),
+            "untracked": Estimator(model, EstimatorConfig(yaw_bias_tau=0.0),
+                                   initial_pose=(0.0, 0.0, 0.0))}
+    for est in ests.values():
+        builder.AddSystem(est)
+        builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    robot.SetStanding(robot.GetMyMutableContextFromRoot(ctx), joints=HOLD_POSTURE)
+    Simulator(diagram, ctx).AdvanceTo(10.0)
+    true_yaw = rpy(robot.GetOutputPort("true_state").Eval(robot.GetMyContextFromRoot(ctx))[:4])[2]
+    err = {name: abs(math.degrees(math.remainder(rpy(est.GetOutputPort("estimated_state").Eval(
+        est.GetMyContextFromRoot(ctx))[:4])[2] - true_yaw, 2 * math.pi)))
+        for name, est in ests.items()}
+    print(f"\nheading error after 10 s at rest: tracked {err['tracked']:.4f} deg, untracked "
+          f"{err['untracked']:.4f} deg")
+    assert err["untracked"] > 0.02  # the residual is there to remove
+    assert err["tracked"] < 0.5 * err["untracked"]
