@@ -39,9 +39,11 @@ disturbances:
     - {body: thorax_link, force: [-40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 2.8, duration: 0.3}
     - {body: right_forearm_link, force: [0.0, 15.0, 0.0], point: [0.0, 0.0, 0.1], start_time: 6.8, duration: 0.3}
     - {body: thorax_link, force: [40.0, 0.0, 0.0], point: [0.0, 0.0, 0.15], start_time: 14.8, duration: 0.3}
-# The speed damper of the joint-limit guard on (beyond 2 x the motors' rated speeds):
-# without it the 15 N forearm push swings the hand 93 mm away (back in 0.86 s); with
-# it 33 mm (back in 0.36 s), measured with the estimator.
+# The joint-limit guard on (off by default), with its speed damper (beyond 2 x the
+# motors' rated speeds): without the damper the 15 N forearm push swings the hand
+# 93 mm away (back in 0.86 s); with it 33 mm (back in 0.36 s), measured with the
+# estimator.
 joint_limit_guard:
+  enabled: true
   velocity_fraction: 2.0
   velocity_gain: 200.0

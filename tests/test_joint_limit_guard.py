@@ -83,7 +83,7 @@ def test_with_the_guard_the_joint_stays_off_its_stop_and_within_its_speed(runs):
 
 def test_guard_torque_zero_inside_and_continuous_at_the_zone_edge():
     model = ControlModel()
-    guard = JointLimitGuard(model, JointLimitGuardConfig(velocity_gain=200.0))
+    guard = JointLimitGuard(model, JointLimitGuardConfig(enabled=True, velocity_gain=200.0))
     j = model.indices.joints[JOINT]
     u = ACTUATED_JOINTS.index(JOINT)
     q = model.DefaultPositions(joints={"right_j3": math.pi / 2})  # elbow off its stop

@@ -24,8 +24,14 @@ from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 
 @dataclass
 class JointLimitGuardConfig:
-    # False: no guard torque (the hierarchy's torque alone, e.g. to test it).
-    enabled: bool = True
+    # On or off (off by default). The guard acts outside the task hierarchy, first in
+    # priority: where a skill legitimately holds joints at their stops (the
+    # kinesthetic climb leans the hip against its limit for 21 of 55 s, the elbow and
+    # wrist too), its torque fights the CoM level: measured on the 7 deg three-climb
+    # run (true state), the robot fell at 45.8 s with it and climbed without (CoM
+    # error 2.4 cm). Turn it on where a task can drive a joint into its stop fast
+    # (upper_body_compliance.yaml).
+    enabled: bool = False
     # Width of the zone before each position limit where the guard acts (rad).
     margin: float = 0.1
     # Natural frequency of the guard's spring on the joint's inertia (rad/s).
