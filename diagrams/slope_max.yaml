@@ -1,11 +1,13 @@
 # The steepest ramp the robot climbs kinesthetically without falling (issue 7): 7 deg,
 # the slope_7deg scenario with the true state. Search (one compressed climb each, true
 # state: upper body at 0.5 s, base at 1 s, the pull from 2 s to 8 s; the command is in
-# README.md): 7 deg climbs 0.92 m with the CoM within 1.1 cm; 8, 9, 10 and 13 deg fall
-# at the foot of the ramp (a wheel spins up as the front wheel meets the ramp). The
-# model's static limits for this heading (wheel 0 uphill) are 19.2 deg (friction 0.8,
-# best posture) and 19.3 deg (tipping, best posture; 10.2 deg in the nominal posture):
-# 7 deg is 36 % of the lower, far from the issue's 90 %.
+# README.md): 7 deg climbs 0.94 m with the CoM within 1.0 cm; 8, 9, 10 and 13 deg fall
+# at the foot of the ramp (8 and 10 re-run in session 3 with the wheels' rolling
+# constraint switching to the ramp at first touch: still falling; the base turns under
+# the pull on the right hand and the wheels slip). The model's static limits for this
+# heading (wheel 0 uphill) are 19.2 deg (friction 0.8, best posture) and 19.3 deg
+# (tipping, best posture; 10.2 deg in the nominal posture): 7 deg is 36 % of the
+# lower, far from the issue's 90 %.
 name: slope_max
 description: the steepest ramp climbed, 7 deg, pulled by the hand (true state)
 duration: 55.0
