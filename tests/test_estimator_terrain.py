@@ -18,9 +18,13 @@ Stated behaviour, checked here (logged every 10 ms):
     switch as the true one; wrong (by the full 16 deg) only while the wheel centre is
     within the odometry's position error (+1 cm) of the foot's switching zone (the
     two switch points).
+  * terrain-aided position (a third estimator, terrain_position_gain 2; the map's
+    estimator above has it off): the odometry's error after the drive (the front
+    wheel slips against the foot) cut to under 60 %: the drive crosses the foot once,
+    and the tilt locates the base only while straddling (driving up and back down
+    across it, 71 mm -> 2 mm, measured).
 The figures (max and mean errors, time spent wrong) are printed.
 """
-
 
 import math
 
@@ -30,7 +34,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
-from dreamer_drake.estimator import Estimator
+from dreamer_drake.estimator import Estimator, EstimatorConfig
 from dreamer_drake.estimator.harness import (
     SLOPE_POSTURE, DrivePath, HoldAndDrive, base_twist_to_wheel_speeds)
 from dreamer_drake.model import ControlModel
@@ -44,6 +48,7 @@ pytestmark = pytest.mark.slow
 SLOPE_DEG = 16.0
 X0 = 0.45  # start on the flat board; the ramp's foot is at x = 0.9
 LOG = 0.01
+TERRAIN_GAIN = 2.0  # 1/s, terrain_position_gain of the third estimator (the first has 0)
 
 
 def angles_deg(a, b):
@@ -67,9 +72,14 @@ def straddle_run():
                                           posture=SLOPE_POSTURE))
     builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
     builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
-    with_map = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0),
+    # The map's normals with the plain odometry (no terrain-aided position).
+    with_map = builder.AddSystem(Estimator(model, EstimatorConfig(terrain_position_gain=0.0),
+                                           initial_pose=(X0, 0.0, 0.0),
                                            terrain=robot.sim.terrain))
     base_plane = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0)))
+    corrected = builder.AddSystem(Estimator(
+        model, EstimatorConfig(terrain_position_gain=TERRAIN_GAIN),
+        initial_pose=(X0, 0.0, 0.0), terrain=robot.sim.terrain))
     logs = {}
     for name, port, n in (("true_normals", robot.GetOutputPort("true_terrain_normals"), 9),
                           ("true", robot.GetOutputPort("true_state"), model.nq + model.nv),
@@ -78,10 +88,12 @@ def straddle_run():
                           ("map", with_map.GetOutputPort("terrain_normals"), 9),
                           ("map_state", with_map.GetOutputPort("estimated_state"),
                            model.nq + model.nv),
-                          ("plane", base_plane.GetOutputPort("terrain_normals"), 9)):
+                          ("plane", base_plane.GetOutputPort("terrain_normals"), 9),
+                          ("corrected_state", corrected.GetOutputPort("estimated_state"),
+                           model.nq + model.nv)):
         logs[name] = builder.AddSystem(VectorLogSink(n, LOG))
         builder.Connect(port, logs[name].get_input_port())
-    for est in (with_map, base_plane):
+    for est in (with_map, base_plane, corrected):
         builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
@@ -159,3 +171,19 @@ def test_map_normals_are_exact_except_at_the_edge(straddle_run):
     # ... and better than the base plane overall.
     plane = angles_deg(r["plane"], r["true_normals"])
     assert err.mean() < 0.5 * plane.mean()
+
+
+def test_terrain_aided_position_corrects_the_slip_at_the_foot(straddle_run):
+    """The front wheel slips against the ramp's foot and the wheel odometry ends
+    centimetres up the ramp from the truth; with terrain_position_gain the base's tilt
+    while straddling the foot (the filter's, from the IMU) locates the base on the map
+    and the error at the end of the drive is cut to under 60 % (one crossing)."""
+    r = straddle_run
+    i = r["model"].indices.base_q[4]
+    plain = r["map_state"][i] - r["true"][i]
+    corrected = r["corrected_state"][i] - r["true"][i]
+    print(f"\nbase x error at the end: odometry {plain[-1] * 1e3:+.1f} mm, terrain-aided "
+          f"{corrected[-1] * 1e3:+.1f} mm (max {np.abs(corrected).max() * 1e3:.1f} mm)")
+    assert abs(plain[-1]) > 0.03  # the slip is there to correct
+    assert abs(corrected[-1]) < 0.6 * abs(plain[-1])
+    assert np.abs(corrected).max() <= np.abs(plain).max() + 1e-3

@@ -71,7 +71,9 @@ Per tick (EstimatorCore.Step):
    part: angular_velocity_source "gyro" (default): w = R (gyro - b) and the linear
    velocity is the least-squares solution of the 6 wheel rows; "constraints": all 6
    base velocities from the 6 wheel rows (also used while the IMU is bad).
-5. Base position: p += v_lin dt.
+5. Base position: p += v_lin dt; with a terrain map, while the wheels straddle an edge
+   of it (the ramp's foot), the horizontal position is also pulled (terrain_position_
+   gain) to where the map's plane under the wheels has the filter's tilt.
 6. Thorax from the wire: q_thorax = q_hip, qd_thorax = qd_hip (the thorax encoder is
    read and checked, not used).
 7. Terrain normals: "base_plane" (no terrain map): every wheel gets the base's z axis
@@ -209,6 +211,20 @@ class EstimatorConfig:
     # rollers (SAP contact, 10 spheres): 1.2 mm (base z at rest -1.17 to -1.26 mm); on
     # hardware, measure the base height on the floor. Applied to the start pose.
     wheel_deflection: float = 0.0012
+    # Terrain-aided position (with a terrain map; 0: off): while the wheels straddle an
+    # edge of the map the base's tilt tells where they are; the horizontal position is
+    # pulled towards where the map's plane under the wheels has the filter's tilt, at
+    # this rate (1/s). terrain_position_step (m): finite-difference step;
+    # terrain_position_min_slope (rad/m): below it the tilt does not locate the base
+    # (all wheels on one plane) and nothing is corrected; terrain_position_max (m): the
+    # largest correction taken at once (a tilt error far from the edge does not move
+    # the base far). Measured (16 deg, driving up onto the ramp and back at 0.2 m/s,
+    # open loop): the front wheel's slip at the foot left the odometry 71 mm off; with
+    # gain 2 the error after the drive was 2 mm.
+    terrain_position_gain: float = 2.0
+    terrain_position_step: float = 0.005
+    terrain_position_min_slope: float = 0.05
+    terrain_position_max: float = 0.05
     # Base angular velocity: "gyro" (bias-corrected gyro) or "constraints" (J_c v = 0).
     angular_velocity_source: str = "gyro"
     # Default filter gains (run-time parameters of the context).
@@ -593,12 +609,51 @@ class EstimatorCore:
             alpha = dt / (gains.accel_filter_tau + dt)
             s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
             s[L.v_lin_prev] = v_lin
+            if (c.terrain_position_gain > 0 and imu_ok and not startup
+                    and getattr(self.terrain, "height", None) is not None):
+                q[self._pos[:2]] += dt * c.terrain_position_gain * self._TerrainPositionError(q)
         elif omega_world is not None:
             v[self._J_ang] = omega_world  # linear part: the last good one, p held
         # (neither: orientation, position and twist all held)
         s[L.q], s[L.v] = q, v
         s[L.normals] = self._Normals(q)
         return s
+
+    def _MapPlaneNormal(self, centres_xy) -> np.ndarray:
+        """Unit normal of the plane through the three wheel centres (x, y) as they sit
+        on the map: the ground's height plus R / n_z (a wheel of radius R on a surface
+        of normal n)."""
+        P = np.empty((3, 3))
+        for i, (x, y) in enumerate(centres_xy):
+            nz = float(self.terrain.normal(x, y)[2])
+            P[i] = [x, y, float(self.terrain.height(x, y)) + self._wheel_points[i].radius / nz]
+        n = _cross(P[1] - P[0], P[2] - P[0])
+        n = n / np.linalg.norm(n)
+        return n if n[2] > 0 else -n
+
+    def _TerrainPositionError(self, q) -> np.ndarray:
+        """Horizontal position correction (m) from the terrain map: while the wheels
+        straddle an edge of the map (the foot of the ramp), the base's tilt depends on
+        where the wheels are, so the filter's tilt (the base's z axis) locates the base
+        along the map's gradient: the shift d that makes the plane through the map's
+        points under the wheels match it, linearized by finite differences (least
+        squares on the normal's two horizontal components; 0 where the tilt does not
+        depend on the position: all wheels on one plane)."""
+        plant, ctx = self.model.plant, self._ctx
+        plant.SetPositions(ctx, q)
+        xy = np.array([plant.EvalBodyPoseInWorld(ctx, b).translation()[:2]
+                       for b in self._wheel_bodies])
+        n0 = self._MapPlaneNormal(xy)
+        h = self.config.terrain_position_step
+        D = np.column_stack([(self._MapPlaneNormal(xy + h * e) - n0)[:2] / h
+                             for e in (np.array([1.0, 0.0]), np.array([0.0, 1.0]))])
+        if np.linalg.norm(D) < self.config.terrain_position_min_slope:
+            return np.zeros(2)
+        r = (quat_to_matrix(q[self._quat])[:, 2] - n0)[:2]
+        d = np.linalg.lstsq(D, r, rcond=1e-3)[0]
+        limit = self.config.terrain_position_max
+        norm = float(np.linalg.norm(d))
+        return d * (limit / norm) if norm > limit else d
 
     def WheelRows(self, q, normals) -> np.ndarray:
         """The 6 wheel rows of J_c (3 rolling, then 3 normal; the same rows as
