@@ -181,6 +181,11 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
         from dreamer_drake.estimator.benchmark import benchmark_estimator
         est = benchmark_estimator(ticks=300 if quick else 2000)
         result.update({k: v for k, v in est.items() if k.startswith("estimator_tick")})
+        from dreamer_drake.model.terrain import Terrain, TerrainConfig
+        est = benchmark_estimator(ticks=300 if quick else 2000,
+                                  terrain=Terrain(TerrainConfig(kind="flat")))
+        result.update({k.replace("estimator_tick", "estimator_with_map_tick"): v
+                       for k, v in est.items() if k.startswith("estimator_tick")})
         result.update(odometry_figures())
     except ImportError as e:  # the estimator package is part of the install
         result["estimator_error"] = str(e)
@@ -218,6 +223,7 @@ def _print(r):
         print(f"scenario {name:28s} real-time x{row['meshcat_off']:.2f} (Meshcat off), "
               f"x{row['meshcat_on']:.2f} (on)")
     for key in ("estimator_tick_median_us", "estimator_tick_p99_us",
+                "estimator_with_map_tick_median_us", "estimator_with_map_tick_p99_us",
                 "odometry_position_error_pct", "odometry_heading_error_deg"):
         if key in r:
             print(f"{key}: {r[key]:.3g}")
