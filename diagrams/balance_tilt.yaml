@@ -25,3 +25,8 @@ skills:
       - [{type: com, kp: 25, kd: 10, max_velocity: 0.1, max_acceleration: 1.0}]
       - [{type: base, kp: 0.0, kd: 1.0}]
       - [{type: posture, kp: 30.0, kd: 11.0}]
+# The joint-limit guard on (off by default): on the tilting platform the CoM task
+# leans the torso into its stops; without the guard the robot fell at 15.0 s
+# (estimator, measured), with it no fall.
+joint_limit_guard:
+  enabled: true

@@ -30,7 +30,8 @@ class JointLimitGuardConfig:
     # wrist too), its torque fights the CoM level: measured on the 7 deg three-climb
     # run (true state), the robot fell at 45.8 s with it and climbed without (CoM
     # error 2.4 cm). Turn it on where a task can drive a joint into its stop fast
-    # (upper_body_compliance.yaml).
+    # (upper_body_compliance.yaml) and where the balance leans into the stops on a
+    # moving platform (balance_tilt*.yaml: it fell at 15.0 s without the guard).
     enabled: bool = False
     # Width of the zone before each position limit where the guard acts (rad).
     margin: float = 0.1
