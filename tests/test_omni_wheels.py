@@ -75,6 +75,21 @@ def wheel_speeds_for(model, J, twist):
     return np.linalg.solve(J[np.ix_(rolling, wv)], -J[rolling][:, bv] @ vb)
 
 
+def standing_with_upper_body_locked(diagram, sim):
+    """(root context, plant context): the robot standing, motor torques zero, the upper
+    body held rigidly (Joint.Lock: waist, hip, arm; the thorax follows the locked hip
+    through the wire), so only the wheels move the robot."""
+    plant = sim.plant
+    ctx = diagram.CreateDefaultContext()
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    plant.SetPositions(pc, sim.StandingPositions())
+    plant.get_actuation_input_port(sim.model_instance).FixValue(pc, np.zeros(12))
+    for n in ENCODER_JOINTS:
+        if n not in WHEEL_JOINTS and n != "thorax_pitch":
+            plant.GetJointByName(n, sim.model_instance).Lock(pc)
+    return ctx, pc
+
+
 def run(model, J, twist):
     w_set = wheel_speeds_for(model, J, twist)
     builder = DiagramBuilder()
@@ -87,15 +102,7 @@ def run(model, J, twist):
     builder.Connect(source.get_output_port(),
                     plant.get_desired_state_input_port(sim.model_instance))
     diagram = builder.Build()
-    ctx = diagram.CreateDefaultContext()
-    pc = plant.GetMyMutableContextFromRoot(ctx)
-    plant.SetPositions(pc, sim.StandingPositions())
-    plant.get_actuation_input_port(sim.model_instance).FixValue(pc, np.zeros(12))
-    # Upper body held rigidly (Joint.Lock: waist, hip, arm; the thorax follows the
-    # locked hip through the wire), so only the wheels move the robot.
-    for n in ENCODER_JOINTS:
-        if n not in WHEEL_JOINTS and n != "thorax_pitch":
-            plant.GetJointByName(n, sim.model_instance).Lock(pc)
+    ctx, pc = standing_with_upper_body_locked(diagram, sim)
     simulator = Simulator(diagram, ctx)
     simulator.AdvanceTo(SETTLE_S)
     base = plant.GetBodyByName(BASE_BODY, sim.model_instance)
@@ -193,13 +200,7 @@ def start_force(direction_deg):
     push = builder.AddSystem(Push())
     builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
     diagram = builder.Build()
-    ctx = diagram.CreateDefaultContext()
-    pc = plant.GetMyMutableContextFromRoot(ctx)
-    plant.SetPositions(pc, sim.StandingPositions())
-    plant.get_actuation_input_port(sim.model_instance).FixValue(pc, np.zeros(12))
-    for n in ENCODER_JOINTS:
-        if n not in WHEEL_JOINTS and n != "thorax_pitch":
-            plant.GetJointByName(n, sim.model_instance).Lock(pc)
+    ctx, pc = standing_with_upper_body_locked(diagram, sim)
     weight = -plant.CalcTotalMass(pc) * plant.gravity_field().gravity_vector()[2]
     simulator = Simulator(diagram, ctx)
     t = 0.3

@@ -80,8 +80,9 @@ class JointLimitGuard:
         down = np.maximum((self._lower + m) - qj, 0.0)
         return up - down
 
-    def Torque(self, q, v, mass_matrix_diagonal) -> np.ndarray:
-        """Guard torque (ACTUATED_JOINTS order, zero outside the zones)."""
+    def Torque(self, q, v, mass_matrix) -> np.ndarray:
+        """Guard torque (ACTUATED_JOINTS order, zero outside the zones); mass_matrix:
+        the plant's (nv x nv), or its diagonal."""
         tau = np.zeros(len(ACTUATED_JOINTS))
         c = self.config
         if not c.enabled:
@@ -93,7 +94,8 @@ class JointLimitGuard:
         active = (d != 0.0) | (excess != 0.0)
         if not np.any(active):
             return tau
-        m_jj = np.asarray(mass_matrix_diagonal, float)[self._v]
+        M = np.asarray(mass_matrix, float)
+        m_jj = (np.diag(M) if M.ndim == 2 else M)[self._v]
         damping = 2.0 * c.omega * np.abs(d) / c.margin
         tau[self._u] = -m_jj * (c.omega ** 2 * d + damping * qd + c.velocity_gain * excess)
         return tau

@@ -260,7 +260,7 @@ class WholeBodyControl:
                 timing["levels"].append(t3 - t2)
                 t2 = t3
         # The joint-limit guard on top, first in priority for the torque limiter.
-        guard = self.joint_limit_guard.Torque(q, v, np.diag(dyn.A))
+        guard = self.joint_limit_guard.Torque(q, v, dyn.A)
         guarded = np.flatnonzero(guard)
         if guarded.size:
             result.status.joint_limit_guard = tuple(ACTUATED_JOINTS[k] for k in guarded)

@@ -380,6 +380,8 @@ class EstimatorCore:
         self._joint_cols = np.flatnonzero(joint_cols)
         self._wheel_bodies = model.wheel_bodies
         self._wheel_points = [WheelContactPoint(model, i) for i in range(len(WHEEL_JOINTS))]
+        # The terrain-aided position needs a map with heights.
+        self._map_heights = terrain is not None and hasattr(terrain, "height")
 
     # ---- initial state -------------------------------------------------------------
     def DefaultState(self, initial_pose) -> np.ndarray:
@@ -494,8 +496,8 @@ class EstimatorCore:
         x0, y0, z0, yaw0 = initial_pose
         # Tilt reference of the start: the map's plane (then the accelerometer's bias is
         # measured against it), else the accelerometer.
-        map_tilt = (c.calibrate_accel_bias and self.terrain is not None
-                    and self._MapIsLevel(x0, y0))
+        map_tilt = (s[L.initialized][0] < 0.5 and c.calibrate_accel_bias
+                    and self.terrain is not None and self._MapIsLevel(x0, y0))
         gated = imu_ok and abs(float(np.linalg.norm(acc)) - GRAVITY) <= gains.accel_gate
         if s[L.started][0] < 0.5:
             if not gated:
@@ -580,6 +582,7 @@ class EstimatorCore:
                 s[L.bias] = (mean @ g_dir) * g_dir if c.calibrate_gyro_bias else 0.0
                 s[L.initialized] = 1.0
         # Base twist from the constraint model, position by integration.
+        centres = None  # the wheel centres at the final q, where computed on the way
         if wheels_ok:
             source = c.angular_velocity_source if imu_ok else "constraints"
             v_lin, omega, omega_c = self._Odometry(q, v, s[L.normals], omega_world, source)
@@ -609,15 +612,24 @@ class EstimatorCore:
             alpha = dt / (gains.accel_filter_tau + dt)
             s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
             s[L.v_lin_prev] = v_lin
-            if (c.terrain_position_gain > 0 and imu_ok and not startup
-                    and getattr(self.terrain, "height", None) is not None):
-                q[self._pos[:2]] += dt * c.terrain_position_gain * self._TerrainPositionError(q)
+            if c.terrain_position_gain > 0 and imu_ok and not startup and self._map_heights:
+                centres = self._WheelCentres(q)
+                shift = dt * c.terrain_position_gain * self._TerrainPositionError(q, centres)
+                q[self._pos[:2]] += shift
+                centres[:, :2] += shift  # the base translated: its wheels with it
         elif omega_world is not None:
             v[self._J_ang] = omega_world  # linear part: the last good one, p held
         # (neither: orientation, position and twist all held)
         s[L.q], s[L.v] = q, v
-        s[L.normals] = self._Normals(q)
+        s[L.normals] = self._Normals(q, centres)
         return s
+
+    def _WheelCentres(self, q) -> np.ndarray:
+        """(3, 3): the wheel centres in world at positions q."""
+        plant, ctx = self.model.plant, self._ctx
+        plant.SetPositions(ctx, q)
+        return np.array([plant.EvalBodyPoseInWorld(ctx, b).translation()
+                         for b in self._wheel_bodies])
 
     def _MapPlaneNormal(self, centres_xy) -> np.ndarray:
         """Unit normal of the plane through the three wheel centres (x, y) as they sit
@@ -631,7 +643,7 @@ class EstimatorCore:
         n = n / np.linalg.norm(n)
         return n if n[2] > 0 else -n
 
-    def _TerrainPositionError(self, q) -> np.ndarray:
+    def _TerrainPositionError(self, q, centres) -> np.ndarray:
         """Horizontal position correction (m) from the terrain map: while the wheels
         straddle an edge of the map (the foot of the ramp), the base's tilt depends on
         where the wheels are, so the filter's tilt (the base's z axis) locates the base
@@ -639,10 +651,7 @@ class EstimatorCore:
         points under the wheels match it, linearized by finite differences (least
         squares on the normal's two horizontal components; 0 where the tilt does not
         depend on the position: all wheels on one plane)."""
-        plant, ctx = self.model.plant, self._ctx
-        plant.SetPositions(ctx, q)
-        xy = np.array([plant.EvalBodyPoseInWorld(ctx, b).translation()[:2]
-                       for b in self._wheel_bodies])
+        xy = centres[:, :2]
         n0 = self._MapPlaneNormal(xy)
         h = self.config.terrain_position_step
         D = np.column_stack([(self._MapPlaneNormal(xy + h * e) - n0)[:2] / h
@@ -713,16 +722,16 @@ class EstimatorCore:
         x /= np.linalg.norm(x)
         return np.column_stack([x, _cross(n, x), n])
 
-    def _Normals(self, q) -> np.ndarray:
-        R = quat_to_matrix(q[self._quat])
+    def _Normals(self, q, centres=None) -> np.ndarray:
+        """Per-wheel terrain normals at positions q (centres: the wheel centres at q, if
+        already computed)."""
         if self.terrain is None:
-            return np.tile(R[:, 2], 3)
-        plant, ctx = self.model.plant, self._ctx
-        plant.SetPositions(ctx, q)
+            return np.tile(quat_to_matrix(q[self._quat])[:, 2], 3)
+        if centres is None:
+            centres = self._WheelCentres(q)
         out = []
         wheel_normal = getattr(self.terrain, "wheel_normal", None)
-        for i, body in enumerate(self._wheel_bodies):
-            p = plant.EvalBodyPoseInWorld(ctx, body).translation()
+        for i, p in enumerate(centres):
             # A map that knows wheels (model.terrain.Terrain) gives the surface the
             # wheel rolls on; else the normal under its centre.
             n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius)
