@@ -23,7 +23,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from dreamer_drake.estimator import Estimator, EstimatorConfig, EstimatorCore, EstimatorStatus
 from dreamer_drake.estimator.harness import (
-    HOLD_POSTURE, DrivePath, HoldAndDrive, base_twist_to_wheel_speeds)
+    HOLD_POSTURE, DrivePath, HoldAndDrive, base_twist_to_wheel_speeds, run_core,
+    synthetic_bundles)
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import ENCODER_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE as B, SENSOR_BUNDLE_SIZE
@@ -37,40 +38,6 @@ FAULT = 300  # first faulty tick
 @pytest.fixture(scope="module")
 def model():
     return ControlModel()
-
-
-def synthetic_bundles(model, n=N, seed=3):
-    """A robot standing still and level, default sensor noise and biases."""
-    cfg = SensorConfig()
-    rng = np.random.default_rng(seed)
-    q = model.DefaultPositions(joints=HOLD_POSTURE)[model.indices.q_indices(ENCODER_JOINTS)]
-    res = cfg.encoder_resolution
-    out = np.zeros((n, SENSOR_BUNDLE_SIZE))
-    out[:, B.encoder_positions] = np.round(q / res) * res
-    out[:, B.encoder_velocities] = rng.normal(0, cfg.encoder_velocity_noise_std,
-                                              (n, len(ENCODER_JOINTS)))
-    out[:, B.gyro] = np.asarray(cfg.gyro_bias) + rng.normal(0, cfg.gyro_noise_std, (n, 3))
-    out[:, B.accelerometer] = np.array([0.0, 0.0, 9.81]) + np.asarray(cfg.accel_bias) \
-        + rng.normal(0, cfg.accel_noise_std, (n, 3))
-    out[:, B.motor_enable] = 1.0
-    return out
-
-
-def run_core(model, bundles, config=None, terrain=None, before_tick=None):
-    """Ticks EstimatorCore through `bundles` (calling before_tick(k) first, if given);
-    returns (core, states (n, size), statuses)."""
-    core = EstimatorCore(model, config, terrain)
-    s = core.DefaultState((0.0, 0.0, 0.0, 0.0))
-    status = EstimatorStatus()
-    gains = core.config.gains
-    states, statuses = [], []
-    for k, bundle in enumerate(bundles):
-        if before_tick:
-            before_tick(k)
-        s, status = core.Step(s, bundle, gains, (0.0, 0.0, 0.0, 0.0), status, k * core.dt)
-        states.append(s.copy())
-        statuses.append(status)
-    return core, np.array(states), statuses
 
 
 def quat(core, states):
@@ -305,3 +272,28 @@ def test_faults_while_driving_recover_to_the_clean_estimate(model):
     assert status.valid
     assert dp < 0.005 and dyaw < 0.2 and tilt < 0.2
     assert clean.GetOutputPort("estimator_status").Eval(clean.GetMyContextFromRoot(ctx)).faults == {}
+
+
+def test_fast_real_motion_is_not_a_fault(model):
+    """A joint really moving faster than its rating (the wrist at 20 rad/s, 29 x: the
+    simulated motors have no speed limit; 30 rad/s was measured on the 7 deg climb) is
+    accepted: its angle and the velocity its encoder reports agree, so it is not a
+    jump; the estimate follows it. The same angles with the velocity reading left at
+    zero are a jump (the glitch case above)."""
+    w = ENCODER_JOINTS.index("right_j5")
+    qi = model.indices.joints["right_j5"].q
+    for reported in (20.0, 0.0):
+        b = synthetic_bundles(model)
+        ramp = 20.0 * 0.001 * np.arange(1, 41)  # 40 ms at 20 rad/s
+        b[FAULT:FAULT + 40, B.encoder_positions.start + w] += ramp
+        b[FAULT + 40:, B.encoder_positions.start + w] += ramp[-1]
+        b[FAULT:FAULT + 40, B.encoder_velocities.start + w] = reported
+        core, states, statuses = run_core(model, b)
+        jumps = np.flatnonzero(flagged(statuses, "encoder_jump"))
+        if reported:
+            assert jumps.size == 0 and not any(s.active for s in statuses[FAULT:]), \
+                statuses[FAULT + 5].last_fault
+            x = states[:, core.layout.q]
+            assert np.allclose(x[FAULT:FAULT + 40, qi] - x[FAULT - 1, qi], ramp, atol=2e-3)
+        else:
+            assert jumps.size > 0 and jumps[0] == FAULT

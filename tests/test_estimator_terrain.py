@@ -72,14 +72,18 @@ def straddle_run():
                                           posture=SLOPE_POSTURE))
     builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
     builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
-    # The map's normals with the plain odometry (no terrain-aided position).
-    with_map = builder.AddSystem(Estimator(model, EstimatorConfig(terrain_position_gain=0.0),
-                                           initial_pose=(X0, 0.0, 0.0),
-                                           terrain=robot.sim.terrain))
+    # The map's normals with the plain odometry (no terrain-aided position, no
+    # accelerometer-aided velocity: the map's part alone is checked here).
+    with_map = builder.AddSystem(Estimator(model, EstimatorConfig(
+        terrain_position_gain=0.0, velocity_fusion_gain=0.0), initial_pose=(X0, 0.0, 0.0),
+        terrain=robot.sim.terrain))
     base_plane = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0)))
     corrected = builder.AddSystem(Estimator(
-        model, EstimatorConfig(terrain_position_gain=TERRAIN_GAIN),
+        model, EstimatorConfig(terrain_position_gain=TERRAIN_GAIN, velocity_fusion_gain=0.0),
         initial_pose=(X0, 0.0, 0.0), terrain=robot.sim.terrain))
+    # Everything on (the defaults).
+    default = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0),
+                                          terrain=robot.sim.terrain))
     logs = {}
     for name, port, n in (("true_normals", robot.GetOutputPort("true_terrain_normals"), 9),
                           ("true", robot.GetOutputPort("true_state"), model.nq + model.nv),
@@ -90,10 +94,12 @@ def straddle_run():
                            model.nq + model.nv),
                           ("plane", base_plane.GetOutputPort("terrain_normals"), 9),
                           ("corrected_state", corrected.GetOutputPort("estimated_state"),
+                           model.nq + model.nv),
+                          ("default_state", default.GetOutputPort("estimated_state"),
                            model.nq + model.nv)):
         logs[name] = builder.AddSystem(VectorLogSink(n, LOG))
         builder.Connect(port, logs[name].get_input_port())
-    for est in (with_map, base_plane, corrected):
+    for est in (with_map, base_plane, corrected, default):
         builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
@@ -187,3 +193,9 @@ def test_terrain_aided_position_corrects_the_slip_at_the_foot(straddle_run):
     assert abs(plain[-1]) > 0.03  # the slip is there to correct
     assert abs(corrected[-1]) < 0.6 * abs(plain[-1])
     assert np.abs(corrected).max() <= np.abs(plain).max() + 1e-3
+    # With the accelerometer-aided velocity too (the defaults) the slip's share of
+    # the odometry is rejected as well.
+    both = r["default_state"][i] - r["true"][i]
+    print(f"defaults (terrain-aided and accelerometer-aided): {both[-1] * 1e3:+.1f} mm "
+          f"(max {np.abs(both).max() * 1e3:.1f} mm)")
+    assert abs(both[-1]) < 0.6 * abs(plain[-1])

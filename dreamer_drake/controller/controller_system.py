@@ -20,7 +20,8 @@ from dreamer_drake.skills.skill_fsm import SafetyConfig, SkillFSM
 
 STATE_SOURCES = ("estimator", "true_state")
 # WholeBodyControl settings reachable by name ('controller.<name>').
-CONTROLLER_PARAMETERS = ("wheel_damping", "projector_filter_tau", "apply_torque_limits")
+CONTROLLER_PARAMETERS = ("wheel_damping", "projector_filter_tau", "apply_torque_limits",
+                         "slip_damping")
 
 
 class ControllerSystem(Diagram):

@@ -12,6 +12,10 @@ for each level k (task Jacobian J_k, drift a_k = J_k qdd0 + J̇_k v):
 tau = sum_k tau_k compensates gravity, Coriolis and the constraint terms in every
 task direction, and the torques of the levels above.
 
+On top of the hierarchy, outside it: the joint-limit guard (joint_limit_guard.py, off
+by default) and the traction control (traction_control.py, slip_damping), first in
+priority for the torque limiter (torque_limits.py).
+
 This module is pure computation (no Drake system); controller/whole_body_controller.py
 wraps it in a LeafSystem.
 """
@@ -26,9 +30,13 @@ from dreamer_drake.controller.joint_limit_guard import JointLimitGuard, JointLim
 from dreamer_drake.controller.posture_law import (
     ProjectorHistory, weighted_posture_command)
 from dreamer_drake.controller.torque_limits import limit_by_priority
+from dreamer_drake.controller.traction_control import TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.tasks import PostureTask, TickData
+
+# Damping (N m s/rad) of the traction control on a wheel's slip.
+DEFAULT_SLIP_DAMPING = 0.5
 
 # A level is feasible when nothing was truncated and the model predicts it gets the
 # commanded acceleration: |xdd_pred - u| <= FEASIBLE_RTOL (|u| + 1e-3).
@@ -56,6 +64,8 @@ class ControlStatus:
     # Motors the joint-limit guard acted on this tick (ACTUATED_JOINTS names).
     joint_limit_guard: tuple = ()
     clipped: bool = False  # even the first level alone exceeded the limits
+    # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
+    wheel_slip: tuple = ()
 
     def __deepcopy__(self, memo):
         # A status is made fresh every tick and never changed after it is published,
@@ -104,9 +114,12 @@ class WholeBodyControl:
     def __init__(self, model, *, wheel_damping: float = 2.0,
                  projector_filter_tau: float = DEFAULT_PROJECTOR_FILTER_TAU,
                  apply_torque_limits: bool = True,
-                 joint_limit_guard: JointLimitGuardConfig | None = None):
+                 joint_limit_guard: JointLimitGuardConfig | None = None,
+                 slip_damping: float = DEFAULT_SLIP_DAMPING):
         self.model = model
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
+        self.traction = TractionControl(model)
+        self.slip_damping = slip_damping  # N m s/rad on a wheel's slip (traction_control.py)
         self.constraints = MakeDreamerConstraints(model)
         self.limits = model.indices.effort_limits.copy()
         self.wheel_damping = wheel_damping  # N m s/rad, used by the safe output
@@ -227,8 +240,13 @@ class WholeBodyControl:
             # compensation, but not their feedback: the reaction of the upper body's
             # feedback (a person pulling the hand against its task) moves it.
             bias_correction = a + G @ (phi @ tau_bias)
-            if all(t.compensates_higher_levels for t in level.tasks):
+            mask = np.concatenate([task.CompensationMask() for task in level.tasks])
+            if np.all(mask == 1.0):
                 correction = a + G @ (phi @ tau)
+            elif np.any(mask > 0.0):
+                # Partly compliant (e.g. a base stiff in yaw only): per axis, that
+                # fraction of the levels above's feedback effect is cancelled too.
+                correction = bias_correction + mask * (G @ (phi @ (tau - tau_bias)))
             else:
                 correction = bias_correction
             tau_bias = tau_bias - J_star.T @ (Lambda @ bias_correction)
@@ -259,11 +277,15 @@ class WholeBodyControl:
                 t3 = time.perf_counter()
                 timing["levels"].append(t3 - t2)
                 t2 = t3
-        # The joint-limit guard on top, first in priority for the torque limiter.
+        # The joint-limit guard and the traction control on top, first in priority for
+        # the torque limiter.
         guard = self.joint_limit_guard.Torque(q, v, dyn.A)
+        result.status.wheel_slip = tuple(self.traction.Slip(rows, v))
+        guard = guard + self.traction.Torque(rows, v, self.slip_damping)
         guarded = np.flatnonzero(guard)
         if guarded.size:
-            result.status.joint_limit_guard = tuple(ACTUATED_JOINTS[k] for k in guarded)
+            result.status.joint_limit_guard = tuple(ACTUATED_JOINTS[k] for k in guarded
+                                                    if k >= len(WHEEL_JOINTS))
             tau = tau + guard
         if self.apply_torque_limits:
             first = [guard] if guarded.size else []

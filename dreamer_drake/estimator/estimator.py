@@ -15,11 +15,12 @@ Per tick (EstimatorCore.Step):
 1. Checks. IMU: every value finite, |gyro| <= gyro_max, accel_min <= |accel| <=
    accel_max, and not frozen (the 6 IMU values bitwise identical to the previous
    sample for more than imu_frozen_ticks consecutive ticks). Encoders, per joint:
-   finite, |qd| <= margin * qd_max + floor / dt, and no jump: |q - q_good| <= margin *
-   qd_max * dt * (1 + ticks since q_good) + floor, where q_good is the joint's last
-   accepted sample and qd_max its velocity limit from the model (jumps are checked
-   once initialized). A persistent offset is therefore accepted once it is within
-   what the joint could have travelled since; a glitch shorter than that is rejected.
+   finite, |qd| <= max(margin * qd_max + floor / dt, encoder_max_speed), and no jump:
+   |q - q_good| <= margin * s * dt * (1 + ticks since q_good) + floor, where q_good is
+   the joint's last accepted sample, qd_max its velocity limit from the model and s
+   the largest of qd_max, |qd| reported now and at q_good (jumps are checked once
+   initialized). A persistent offset is therefore accepted once it is within what the
+   joint could have travelled since; a glitch shorter than that is rejected.
 2. Start-up. Until the first IMU sample with ||accel| - g| <= accel_gate (the bounce
    of a robot just set down is skipped), the estimate is the guess: level, the given
    heading and position, the joints from the encoders. From that sample on, the base
@@ -71,7 +72,15 @@ Per tick (EstimatorCore.Step):
    part: angular_velocity_source "gyro" (default): w = R (gyro - b) and the linear
    velocity is the least-squares solution of the 6 wheel rows; "constraints": all 6
    base velocities from the 6 wheel rows (also used while the IMU is bad).
-5. Base position: p += v_lin dt; with a terrain map, while the wheels straddle an edge
+   The linear velocity is then aided by the accelerometer (velocity_fusion_gain > 0,
+   after the start-up window, while the tilt filter has converged): v <- v + dt (R (f
+   - b_v) - g) + dt k (v_odo - v) while |v_odo - v| < velocity_fusion_gate, b_v (the
+   accelerometer's residual bias) learnt from the same difference; a larger
+   difference is a slipping or bouncing wheel and the odometry is not used for up to
+   velocity_fusion_max_slip. Measured on a logged 7 deg climb (the bundle replayed):
+   velocity error max 0.045 m/s and rms 4.3 mm/s, against 0.86 m/s and 17.8 mm/s
+   from the odometry alone.
+5. Base position: p += v dt; with a terrain map, while the wheels straddle an edge
    of it (the ramp's foot), the horizontal position is also pulled (terrain_position_
    gain) to where the map's plane under the wheels has the filter's tilt.
 6. Thorax from the wire: q_thorax = q_hip, qd_thorax = qd_hip (the thorax encoder is
@@ -225,6 +234,27 @@ class EstimatorConfig:
     terrain_position_step: float = 0.005
     terrain_position_min_slope: float = 0.05
     terrain_position_max: float = 0.05
+    # Base linear velocity aided by the accelerometer (1/s; 0: the odometry alone): the
+    # velocity is integrated from the accelerometer (R f - g) and pulled towards the
+    # odometry at this rate while they differ by less than velocity_fusion_gate; a
+    # larger difference is a wheel slipping or bouncing (the odometry assumes rolling;
+    # at the ramp's foot, coming down at 0.5 m/s, it jumped 0.4 m/s sideways for 0.1 s,
+    # measured) and the odometry is not used.
+    velocity_fusion_gain: float = 20.0
+    # The accelerometer's residual bias (body frame) learnt from the same difference
+    # (1/s^2), so that a bias b leaves no steady velocity error (b / gain without it)
+    # and a position error of b / bias_gain (0.3 mm for 0.03 m/s^2); with gain 20 the
+    # loop's poles are a double -10 rad/s.
+    velocity_fusion_bias_gain: float = 100.0
+    # Odometry-accelerometer difference (m/s) over which the odometry is rejected.
+    velocity_fusion_gate: float = 0.05
+    # Longest rejection (s): after it the odometry is taken as it is (a wheel slips for
+    # tens of ms; a longer difference is the accelerometer's error).
+    velocity_fusion_max_slip: float = 0.3
+    # The fusion is off while the orientation filter's tilt error, low-passed over 0.5
+    # s, is over this (rad): a tilt error d puts g d into the integrated acceleration
+    # (a level start on a ramp).
+    velocity_fusion_tilt_gate: float = 0.02
     # Base angular velocity: "gyro" (bias-corrected gyro) or "constraints" (J_c v = 0).
     angular_velocity_source: str = "gyro"
     # Default filter gains (run-time parameters of the context).
@@ -241,6 +271,13 @@ class EstimatorConfig:
     # (rad) for the jump test (quantization, fast passive motion).
     encoder_margin: float = 3.0
     encoder_floor: float = 2e-3
+    # A joint's measured speed is implausible only over the larger of margin * qd_max
+    # + floor / dt and this (rad/s): the rated speeds are not the joints' physical
+    # limit (the simulated motors have none; measured on the 7 deg climb, as a wheel
+    # landed at the ramp's foot, the right shoulder met its stop and the wrist swung
+    # at 30 rad/s, 43 x its rating: rejecting those samples left the arm's estimate
+    # frozen for 0.5 s). A jump is then checked against the speed the encoder reports.
+    encoder_max_speed: float = 50.0
 
     def Validate(self, where="estimator") -> None:
         if not self.period > 0:
@@ -256,11 +293,15 @@ class EstimatorConfig:
             raise ValueError(f"{where}.imu_frozen_ticks: must be an integer >= 0")
         if not (0 < self.accel_min < self.accel_max):
             raise ValueError(f"{where}: need 0 < accel_min < accel_max")
-        if not (self.gyro_max > 0 and self.encoder_margin >= 1 and self.encoder_floor >= 0):
+        if not (self.gyro_max > 0 and self.encoder_margin >= 1 and self.encoder_floor >= 0
+                and self.encoder_max_speed > 0):
             raise ValueError(f"{where}: need gyro_max > 0, encoder_margin >= 1, "
-                             "encoder_floor >= 0")
+                             "encoder_floor >= 0, encoder_max_speed > 0")
         for name in ("yaw_bias_tau", "yaw_bias_max_rate", "yaw_bias_max_speed",
-                     "wheel_deflection", "calibration_max_tilt_deg"):
+                     "wheel_deflection", "calibration_max_tilt_deg",
+                     "velocity_fusion_gain", "velocity_fusion_bias_gain",
+                     "velocity_fusion_gate",
+                     "velocity_fusion_max_slip", "velocity_fusion_tilt_gate"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
@@ -296,6 +337,8 @@ class _Layout:
 
     def __init__(self, nq, nv, n_enc):
         sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3), ("v_lin_prev", 3),
+                 ("v_odo_prev", 3), ("slip_time", 1),
+                 ("vel_acc_bias", 3), ("tilt_error_lp", 1),
                  ("acc_lp", 3), ("acc_f", 3), ("acc_bias", 3), ("enc_q", n_enc),
                  ("enc_v", n_enc), ("enc_since", n_enc),
                  ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
@@ -456,11 +499,17 @@ class EstimatorCore:
         q_good, v_good, since = s[L.enc_q], s[L.enc_v], s[L.enc_since]
         finite = np.isfinite(q_in) & np.isfinite(v_in)
         with np.errstate(invalid="ignore"):
-            jump_limit = c.encoder_margin * self._vlim * dt * (1.0 + since) + c.encoder_floor
+            v_max = np.maximum(c.encoder_margin * self._vlim + c.encoder_floor / dt,
+                               c.encoder_max_speed)
+            fast = finite & ~(np.abs(v_in) <= v_max)
+            # The joint may have moved at its rated speed or at the speed reported (now
+            # or at its last good sample), with the margin.
+            speed = np.maximum(self._vlim, np.maximum(np.where(fast, 0.0, np.abs(v_in)),
+                                                      np.abs(v_good)))
+            jump_limit = c.encoder_margin * speed * dt * (1.0 + since) + c.encoder_floor
             jump = finite & ~(np.abs(q_in - q_good) <= jump_limit) if check_jumps \
                 else np.zeros(len(q_in), bool)
-            fast = finite & ~jump & ~(np.abs(v_in) <= c.encoder_margin * self._vlim
-                                      + c.encoder_floor / dt)
+            fast = fast & ~jump
         ok = finite & ~jump & ~fast
         for kind, bad in (("encoder_nonfinite", ~finite), ("encoder_jump", jump),
                           ("encoder_velocity", fast)):
@@ -530,6 +579,7 @@ class EstimatorCore:
             elif c.init_from_accelerometer:
                 kp = max(kp, gains.kp_startup)
         # Orientation (Mahony).
+        tilt_error = 0.0  # |e| of this tick's correction (0: none made)
         quat = q[self._quat]
         R = quat_to_matrix(quat)
         if imu_ok:
@@ -548,7 +598,8 @@ class EstimatorCore:
                 # Linear in f (not f / |f|): zero-mean vibration averages out.
                 e = _cross(f, R.T @ a_ref) / (a_ref_norm * a_ref_norm)
                 w_c += kp * e
-                if float(np.linalg.norm(e)) < gains.integral_gate:
+                tilt_error = float(np.linalg.norm(e))
+                if tilt_error < gains.integral_gate:
                     s[L.bias] -= ki * e * dt
             quat = quat_multiply(quat, quat_exp(w_c, dt))
             quat /= np.linalg.norm(quat)
@@ -601,9 +652,25 @@ class EstimatorCore:
             if source == "constraints":
                 omega_world = omega
             v[self._J_ang] = omega_world
-            v[self._J_lin] = v_lin
-            q[self._pos] = q[self._pos] + v_lin * dt
-            a_raw = (v_lin - s[L.v_lin_prev]) / dt
+            was_slipping = s[L.slip_time][0] > 0.0
+            # The filter's tilt error low-passed over 0.5 s: a bump's spike does not
+            # turn the fusion off, a start that is still converging does.
+            s[L.tilt_error_lp] += (dt / 0.5) * (tilt_error - s[L.tilt_error_lp])
+            if (imu_ok and not startup and c.velocity_fusion_gain > 0
+                    and s[L.tilt_error_lp][0] < c.velocity_fusion_tilt_gate):
+                v_hat, a_imu = self._FusedVelocity(s, v_lin, R, acc)
+            else:
+                v_hat, a_imu = v_lin, None
+                s[L.slip_time] = 0.0
+            v[self._J_lin] = v_hat
+            q[self._pos] = q[self._pos] + v_hat * dt
+            # The base's acceleration for accel_compensation: the odometry's, but the
+            # accelerometer's own while (or just after) the odometry is rejected.
+            if a_imu is not None and (was_slipping or s[L.slip_time][0] > 0.0):
+                a_raw = a_imu
+            else:
+                a_raw = (v_lin - s[L.v_odo_prev]) / dt
+            s[L.v_odo_prev] = v_lin
             if startup and gated:
                 # The window's mean specific force is gravity plus the base's mean
                 # acceleration (a controller starting up moves the base a few mm/s):
@@ -611,7 +678,7 @@ class EstimatorCore:
                 s[L.init_acc] -= R.T @ a_raw
             alpha = dt / (gains.accel_filter_tau + dt)
             s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
-            s[L.v_lin_prev] = v_lin
+            s[L.v_lin_prev] = v_hat
             if c.terrain_position_gain > 0 and imu_ok and not startup and self._map_heights:
                 centres = self._WheelCentres(q)
                 shift = dt * c.terrain_position_gain * self._TerrainPositionError(q, centres)
@@ -623,6 +690,29 @@ class EstimatorCore:
         s[L.q], s[L.v] = q, v
         s[L.normals] = self._Normals(q, centres)
         return s
+
+    def _FusedVelocity(self, s, v_odometry, R, acc):
+        """(v, a): the base's linear velocity (world), the last one plus dt times the
+        accelerometer's acceleration a = R (f - b) - g, pulled towards the odometry at
+        velocity_fusion_gain by their difference r while |r| is under
+        velocity_fusion_gate (over it the odometry is rejected: a slip), b learnt from
+        r (velocity_fusion_bias_gain) meanwhile; the odometry taken as it is after
+        velocity_fusion_max_slip over the gate. Updates the slip timer and b in s."""
+        L, c, dt = self.layout, self.config, self.dt
+        a = R @ (acc - s[L.vel_acc_bias]) - np.array([0.0, 0.0, GRAVITY])
+        v_pred = s[L.v_lin_prev] + dt * a
+        r = v_odometry - v_pred
+        n = float(np.linalg.norm(r))
+        if n <= c.velocity_fusion_gate:
+            s[L.slip_time] = 0.0
+            s[L.vel_acc_bias] -= (dt * c.velocity_fusion_bias_gain) * (R.T @ r)
+        else:
+            s[L.slip_time] += dt
+            if s[L.slip_time][0] > c.velocity_fusion_max_slip:
+                s[L.slip_time] = 0.0
+                return v_odometry.copy(), a
+            return v_pred, a  # the odometry rejected: the accelerometer alone
+        return v_pred + (dt * c.velocity_fusion_gain) * r, a
 
     def _WheelCentres(self, q) -> np.ndarray:
         """(3, 3): the wheel centres in world at positions q."""

@@ -18,9 +18,12 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 
 from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.estimator.estimator import EstimatorCore, EstimatorStatus
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import (
-    ACTUATED_JOINTS, UPPER_BODY_JOINTS, WHEEL_JOINTS, WIRE)
+    ACTUATED_JOINTS, ENCODER_JOINTS, UPPER_BODY_JOINTS, WHEEL_JOINTS, WIRE)
+from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE as B, SENSOR_BUNDLE_SIZE
+from dreamer_drake.robot.sensors import SensorConfig
 
 # Upper-body posture held by the harness: arm hanging, elbow bent (right_j3 = 90 deg).
 HOLD_POSTURE = {"right_j3": math.pi / 2}
@@ -224,3 +227,38 @@ def odometry_figures() -> dict:
     r = run_odometry_drive()
     return {k: r[k] for k in ("odometry_position_error_pct", "odometry_heading_error_deg",
                               "distance_m", "heading_turned_deg")}
+
+
+# ---- synthetic sensor data, the estimator ticked directly (tests) -------------------
+def synthetic_bundles(model, n=600, seed=3):
+    """A robot standing still and level, default sensor noise and biases."""
+    cfg = SensorConfig()
+    rng = np.random.default_rng(seed)
+    q = model.DefaultPositions(joints=HOLD_POSTURE)[model.indices.q_indices(ENCODER_JOINTS)]
+    res = cfg.encoder_resolution
+    out = np.zeros((n, SENSOR_BUNDLE_SIZE))
+    out[:, B.encoder_positions] = np.round(q / res) * res
+    out[:, B.encoder_velocities] = rng.normal(0, cfg.encoder_velocity_noise_std,
+                                              (n, len(ENCODER_JOINTS)))
+    out[:, B.gyro] = np.asarray(cfg.gyro_bias) + rng.normal(0, cfg.gyro_noise_std, (n, 3))
+    out[:, B.accelerometer] = np.array([0.0, 0.0, 9.81]) + np.asarray(cfg.accel_bias) \
+        + rng.normal(0, cfg.accel_noise_std, (n, 3))
+    out[:, B.motor_enable] = 1.0
+    return out
+
+
+def run_core(model, bundles, config=None, terrain=None, before_tick=None):
+    """Ticks EstimatorCore through `bundles` (calling before_tick(k) first, if given);
+    returns (core, states (n, size), statuses)."""
+    core = EstimatorCore(model, config, terrain)
+    s = core.DefaultState((0.0, 0.0, 0.0, 0.0))
+    status = EstimatorStatus()
+    gains = core.config.gains
+    states, statuses = [], []
+    for k, bundle in enumerate(bundles):
+        if before_tick:
+            before_tick(k)
+        s, status = core.Step(s, bundle, gains, (0.0, 0.0, 0.0, 0.0), status, k * core.dt)
+        states.append(s.copy())
+        statuses.append(status)
+    return core, np.array(states), statuses

@@ -13,6 +13,12 @@ from dreamer_drake.tasks.task import Task, TaskKinematics
 
 class BaseTask(Task):
     dim = 3
+    # yaw_compensation (0..1, compliant tasks only): the fraction of the levels above's
+    # feedback torques' effect on the base's yaw that the wheels cancel. A person
+    # pulling the right hand, 0.22 m off the base's centre line, turns a fully
+    # compliant base (up to 1 rad on the ramp, measured); with 1 the heading is stiff
+    # to that reaction while x and y stay compliant.
+    extra_parameters = {"yaw_compensation": 0.0}
     # 1/kg, 1/(kg m^2): in the null space of the levels above the base's inverse
     # inertia is ~1e-2; weaker directions (the base against a world-fixed hand near
     # its reach) are inverted with a cap (see WholeBodyControl).
@@ -28,6 +34,17 @@ class BaseTask(Task):
         self.compensates_higher_levels = not compliant
         self._J = None
         super().__init__(name, goal=goal, **kwargs)
+
+    def SetParameter(self, key, value) -> None:
+        if key == "yaw_compensation" and not 0.0 <= float(value) <= 1.0:
+            raise ValueError(f"task '{self.name}': parameter yaw_compensation must be in "
+                             f"[0, 1], got {value}")
+        super().SetParameter(key, value)
+
+    def CompensationMask(self) -> np.ndarray:
+        if self.compensates_higher_levels:
+            return np.ones(3)
+        return np.array([0.0, 0.0, self._params["yaw_compensation"]])
 
     def Kinematics(self, tick):
         m = tick.model

@@ -113,6 +113,11 @@ class Task(abc.ABC):
     def Kinematics(self, tick: TickData) -> TaskKinematics:
         """x, ẋ, J and J̇v of the task at this tick."""
 
+    def CompensationMask(self) -> np.ndarray:
+        """Per task axis, the fraction (0..1) of the higher levels' feedback torques'
+        effect that the level cancels (1: a rigid task, 0: compliant to them)."""
+        return np.full(self.dim, 1.0 if self.compensates_higher_levels else 0.0)
+
     def GoalAt(self, tick: TickData) -> Goal:
         """The goal in force (a task may default it from the state, e.g. the CoM)."""
         if self._goal is None:
