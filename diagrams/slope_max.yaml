@@ -1,17 +1,20 @@
 # The steepest ramp the robot climbs kinesthetically without falling (issue 7): 7 deg,
-# the slope_7deg scenario with the true state. Search (one compressed climb each, true
-# state: upper body at 0.5 s, base at 1 s, the pull from 2 s to 8 s; the command is in
-# README.md): 7 deg climbs 0.94 m with the CoM within 1.0 cm; 8, 9, 10 and 13 deg fall
-# at the foot of the ramp (8 and 10 re-run in session 3 with the wheels' rolling
-# constraint switching to the ramp at first touch: still falling; the base turns under
-# the pull on the right hand and the wheels slip). The model's static limits for this
-# heading (wheel 0 uphill) are 19.2 deg (friction 0.8, best posture) and 19.3 deg
-# (tipping, best posture; 10.2 deg in the nominal posture): 7 deg is 36 % of the
-# lower, far from the issue's 90 %.
+# three climbs, the estimator in the loop (as slope_7deg.yaml). Search, one compressed
+# climb each (upper body at 0.5 s, base at 1 s, the pull from 2 s to 8 s; the command is
+# in README.md), true state: 7 deg climbs 0.92-0.94 m with the CoM within 1.1 cm (the
+# estimator too); 8, 9, 10 and 13 deg fall at the foot or on the ramp (8 deg in session
+# 4 with the traction control: falls at 8.6 s, the base turned 0.9 rad under the pull
+# on the right hand and stalled). With the base level stiff in yaw to the arm's
+# reaction (base_follow_hand yaw_compensation 1) and the base's speed limit at the
+# paper's 0.35 m/s, one 8 deg climb does not fall (CoM error max 4.5 cm, over the 3 cm
+# target) but three (the estimator, a 0.6 m pull) fell at 40.5 s, and 10 deg falls at
+# the foot. The model's static limits for this heading (wheel 0 uphill) are 19.2 deg
+# (friction 0.8, best posture) and 19.3 deg (tipping, best posture; 10.2 deg in the
+# nominal posture): 7 deg is 36 % of the lower, far from the issue's 90 %.
 name: slope_max
-description: the steepest ramp climbed, 7 deg, pulled by the hand (true state)
+description: the steepest ramp climbed, 7 deg, pulled by the hand
 duration: 55.0
-state_source: true_state
+state_source: estimator
 terrain:
   kind: slope
   slope_deg: 7.0

@@ -9,9 +9,20 @@ def add_arguments(parser):
     parser.add_argument("--quick", action="store_true", help="few ticks (a smoke run)")
     parser.add_argument("--scenarios", action="store_true",
                         help="also the real-time factor of every scenario, Meshcat off and on")
+    parser.add_argument("--experiments", metavar="DIR",
+                        help="instead: the paper's experiments at full length, metrics JSON "
+                             "and plots into DIR, a summary printed (tens of minutes)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="with --experiments: runs at a time (one process each)")
 
 
 def main(args) -> int:
+    if args.experiments:
+        if args.jobs < 1:
+            raise UsageError(f"--jobs: at least 1, got {args.jobs}")
+        from dreamer_drake.scenario.experiments import run_experiments
+        run_experiments(args.experiments, jobs=args.jobs)
+        return 0
     if args.ticks < 100:
         raise UsageError(f"--ticks: at least 100, got {args.ticks}")
     from dreamer_drake.benchmark import run_benchmark
