@@ -160,6 +160,60 @@ def best_friction_limit(model, direction_deg, nominal, mu, restarts=4, seed=0):
     return best, best_x
 
 
+def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
+                        hand_base_goal=None, restarts=8, seed=0):
+    """(offset_m, posture): the smallest horizontal distance between the CoM and the
+    support centroid (the centre of the wheel contacts; the CoM task's error) that an
+    upper-body posture within the joint limits reaches on a plane tilted alpha with
+    downhill direction d, optionally with the hand held at `hand_base_goal` (base
+    frame; the kinesthetic skill's hand-base level): SLSQP from the nominal posture and
+    random starts. In the plane's frame the CoM's gravity line meets the plane at p =
+    c_xy + c_z tan(alpha) d; the distance along d shrinks by cos(alpha) seen from above."""
+    idx = model.indices
+    qi = idx.q_indices(UPPER_BODY_JOINTS)
+    hip, thorax = idx.joints["hip_pitch"].q, idx.joints["thorax_pitch"].q
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    ctx = model.plant.CreateDefaultContext()
+    q0 = model.DefaultPositions()
+    model.plant.SetPositions(ctx, q0)
+    centroid = _triangle(model, ctx).mean(axis=0)
+    a = math.radians(alpha_deg)
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
+
+    def set_posture(x):
+        q = q0.copy()
+        q[qi] = x
+        q[thorax] = q[hip]
+        model.plant.SetPositions(ctx, q)
+
+    def offset(x):
+        set_posture(x)
+        c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+        r = c[:2] + c[2] * math.tan(a) * d - centroid
+        along = r @ d
+        return r - along * d + along * math.cos(a) * d
+
+    def hand(x):
+        set_posture(x)
+        p = model.plant.CalcPointsPositions(ctx, model.hand_frame, np.zeros(3),
+                                            model.world_frame).reshape(3)
+        return p - np.asarray(hand_base_goal, float)  # the base sits at the origin, level
+
+    cons = [] if hand_base_goal is None else [{"type": "eq", "fun": hand}]
+    rng = np.random.default_rng(seed)
+    best, best_x = math.inf, nominal.copy()
+    for x0 in [nominal] + [rng.uniform(lo, hi) for _ in range(restarts)]:
+        res = scipy.optimize.minimize(lambda x: float(offset(x) @ offset(x)), x0,
+                                      method="SLSQP", bounds=list(zip(lo, hi)),
+                                      constraints=cons, options={"maxiter": 300, "ftol": 1e-12})
+        x = np.clip(res.x, lo, hi)
+        feasible = hand_base_goal is None or np.linalg.norm(hand(x)) < 1e-4
+        if feasible and np.linalg.norm(offset(x)) < best:
+            best, best_x = float(np.linalg.norm(offset(x))), x
+    return best, best_x
+
+
 def tilt_limits(model, nominal, directions_deg=range(0, 360, 15), **kw) -> list:
     return [tilt_limit(model, float(a), nominal, **kw) for a in directions_deg]
 
@@ -175,3 +229,12 @@ if __name__ == "__main__":
               f"{lim.alpha_nominal_deg:5.1f} deg, best posture {lim.alpha_max_deg:5.1f} deg; "
               f"holding with friction 0.8 (and tipping): nominal {fr:5.1f} deg, "
               f"best posture {fr_best:5.1f} deg")
+    from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE
+    print("facing uphill (downhill 180 deg), smallest CoM - support centroid distance "
+          "(the CoM task's error) any posture within the joint limits reaches:")
+    for a in (0.0, 7.0, 10.0, 13.0, 16.0):
+        free, _ = min_centroid_offset(m, a, 180.0, nominal_posture())
+        held, _ = min_centroid_offset(m, a, 180.0, nominal_posture(),
+                                      hand_base_goal=NOMINAL_HAND_BASE)
+        print(f"  {a:4.0f} deg: hand free {free * 100:5.2f} cm; hand held at its rest point "
+              f"(kinesthetic skill) {held * 100:5.2f} cm")

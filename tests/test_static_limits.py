@@ -1,0 +1,75 @@
+"""The model's static limits on a tilted plane (dreamer_drake/analysis/tilt_limits.py):
+the smallest CoM - support centroid distance a posture within the joint limits reaches
+(the CoM task's error on a ramp, issue 7's "CoM error at most 3 cm"), checked against
+random postures (the optimizer's answer must not be beaten) and against the plane's
+geometry (0 on level ground; growing with the slope; holding the hand can only make it
+larger)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dreamer_drake.analysis.tilt_limits import min_centroid_offset
+from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE, nominal_posture
+from dreamer_drake.model import ControlModel
+from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
+
+UPHILL = 180.0  # downhill direction in the base frame: the robot faces uphill
+
+
+@pytest.fixture(scope="module")
+def model():
+    return ControlModel()
+
+
+def offset_of(model, posture, alpha_deg):
+    """Independent evaluation: the CoM of the posture on the tilted plane, projected
+    along gravity, against the centre of the wheel contacts, seen from above."""
+    idx = model.indices
+    ctx = model.plant.CreateDefaultContext()
+    q = model.DefaultPositions()
+    q[idx.q_indices(UPPER_BODY_JOINTS)] = posture
+    q[idx.joints["thorax_pitch"].q] = q[idx.joints["hip_pitch"].q]
+    model.plant.SetPositions(ctx, q)
+    c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+    wheels = np.array([model.plant.EvalBodyPoseInWorld(ctx, b).translation()[:2]
+                       for b in model.wheel_bodies])
+    a = math.radians(alpha_deg)
+    # Rotate the level robot's CoM (relative to the plane at z = 0) by the tilt about
+    # the base's y axis (downhill -x): the plane's frame -> world.
+    R = np.array([[math.cos(a), 0, -math.sin(a)], [0, 1, 0], [math.sin(a), 0, math.cos(a)]])
+    rel = R @ np.array([*(c[:2] - wheels.mean(axis=0)), c[2]])
+    return float(np.hypot(rel[0], rel[1]))
+
+
+def test_min_centroid_offset_is_not_beaten_by_random_postures(model):
+    idx = model.indices
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    rng = np.random.default_rng(1)
+    samples = rng.uniform(lo, hi, (1500, len(lo)))
+    for alpha in (10.0, 16.0):
+        best, posture = min_centroid_offset(model, alpha, UPHILL, nominal_posture())
+        assert np.all(posture >= lo - 1e-9) and np.all(posture <= hi + 1e-9)
+        assert offset_of(model, posture, alpha) == pytest.approx(best, abs=1e-6)
+        sampled = min(offset_of(model, x, alpha) for x in samples)
+        print(f"{alpha} deg: optimum {best * 100:.2f} cm, best of {len(samples)} random "
+              f"postures {sampled * 100:.2f} cm")
+        assert best <= sampled + 1e-6
+
+
+def test_min_centroid_offset_across_slopes(model):
+    free = {a: min_centroid_offset(model, a, UPHILL, nominal_posture())[0]
+            for a in (0.0, 7.0, 16.0)}
+    held = {a: min_centroid_offset(model, a, UPHILL, nominal_posture(),
+                                   hand_base_goal=NOMINAL_HAND_BASE)[0] for a in (7.0, 16.0)}
+    print({k: round(v * 100, 2) for k, v in free.items()},
+          {k: round(v * 100, 2) for k, v in held.items()})
+    assert free[0.0] < 1e-4  # level ground: the centroid is reachable
+    assert free[0.0] <= free[7.0] + 1e-6 and free[7.0] <= free[16.0]
+    for a in held:
+        assert held[a] >= free[a] - 1e-6
+    # The finding reported in README.md: on the 16 deg ramp no posture brings the CoM
+    # within the issue's 3 cm of the centroid.
+    assert free[16.0] > 0.03
