@@ -64,6 +64,9 @@ def test_a_slipping_wheel_barely_moves_the_fused_estimate(model):
     x = fused[1][:, fused[0].layout.x]
     assert np.abs(x[-1, model.nq + model.indices.base_v[3:5]]).max() < 0.01
     assert not any(s.active for s in fused[2][SLIP:])
+    slipping = np.flatnonzero([s.slipping for s in fused[2]])
+    assert slipping.size and slipping[0] >= SLIP and slipping[-1] < SLIP + SLIP_TICKS + 20
+    assert not any(s.slipping for s in odometry[2])
 
 
 def test_uncalibrated_accelerometer_bias_does_not_drift_the_position(model):

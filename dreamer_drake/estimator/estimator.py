@@ -320,6 +320,8 @@ class EstimatorStatus:
     active: tuple = ()  # fault kinds of this tick
     last_fault: str = ""  # message of the last fault
     last_fault_time: float = float("nan")
+    # The odometry is being rejected (a wheel slipping or bouncing; not a fault).
+    slipping: bool = False
 
     def count(self, kind: str) -> int:
         return self.faults.get(kind, 0)
@@ -465,7 +467,8 @@ class EstimatorCore:
             t=t, valid=initialized and not active, initialized=initialized,
             faults=faults, active=tuple(active),
             last_fault="; ".join(messages) if messages else status.last_fault,
-            last_fault_time=t if messages else status.last_fault_time)
+            last_fault_time=t if messages else status.last_fault_time,
+            slipping=bool(s_new[self.layout.slip_time][0] > 0.0))
         return s_new, status
 
     def _CheckImu(self, s, gyro, acc, active, messages) -> bool:
