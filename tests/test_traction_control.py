@@ -34,14 +34,14 @@ def test_slip_is_the_wheel_speed_beyond_rolling(model):
     v = v - np.linalg.pinv(rows.J) @ (rows.J @ v)  # a state that rolls
     rows = rows_at(model, q, v)
     assert np.abs(tc.Slip(rows, v)).max() < 1e-9
-    assert np.all(tc.Torque(rows, v, 0.5) == 0.0)
+    assert np.all(tc.Torque(tc.Slip(rows, v), 0.5) == 0.0)
     for i, wheel in enumerate(WHEEL_JOINTS):
         spun = v.copy()
         spun[model.indices.joints[wheel].v] += 4.0  # the wheel spins 4 rad/s faster
         slip = tc.Slip(rows_at(model, q, spun), spun)
         assert slip[i] == pytest.approx(4.0, rel=1e-9)
         assert np.abs(np.delete(slip, i)).max() < 1e-9
-        tau = tc.Torque(rows_at(model, q, spun), spun, 0.5)
+        tau = tc.Torque(slip, 0.5)
         k = ACTUATED_JOINTS.index(wheel)
         assert tau[k] == pytest.approx(-0.5 * (4.0 - SLIP_DEADBAND))
         assert np.count_nonzero(tau) == 1

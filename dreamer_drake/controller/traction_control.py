@@ -44,12 +44,11 @@ class TractionControl:
                     out[i] = float(row @ v) / c
         return out
 
-    def Torque(self, rows, v, slip_damping: float) -> np.ndarray:
-        """Motor torques (ACTUATED_JOINTS order; only the wheels' entries nonzero, and
-        exactly zero for a slip under SLIP_DEADBAND)."""
+    def Torque(self, slip, slip_damping: float) -> np.ndarray:
+        """Motor torques (ACTUATED_JOINTS order) for the wheels' slip (Slip()); only the
+        wheels' entries nonzero, and exactly zero for a slip under SLIP_DEADBAND."""
         tau = np.zeros(len(ACTUATED_JOINTS))
         if slip_damping > 0:
-            slip = self.Slip(rows, v)
             slip = np.where(np.isfinite(slip), slip, 0.0)
             excess = np.sign(slip) * np.maximum(np.abs(slip) - SLIP_DEADBAND, 0.0)
             tau[self._motor] = -slip_damping * excess

@@ -280,8 +280,9 @@ class WholeBodyControl:
         # The joint-limit guard and the traction control on top, first in priority for
         # the torque limiter.
         guard = self.joint_limit_guard.Torque(q, v, dyn.A)
-        result.status.wheel_slip = tuple(self.traction.Slip(rows, v))
-        guard = guard + self.traction.Torque(rows, v, self.slip_damping)
+        slip = self.traction.Slip(rows, v)
+        result.status.wheel_slip = tuple(slip)
+        guard = guard + self.traction.Torque(slip, self.slip_damping)
         guarded = np.flatnonzero(guard)
         if guarded.size:
             result.status.joint_limit_guard = tuple(ACTUATED_JOINTS[k] for k in guarded
