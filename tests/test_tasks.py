@@ -438,6 +438,23 @@ def test_follow_hand_from_yaml_needs_a_hand_base_task_above():
         make_skill(SkillConfig(name="guide", levels=[[follow], [hand]]))
 
 
+def test_yaw_compensation_from_yaml():
+    from dreamer_drake.skills.skill_config import SkillConfig, TaskConfig, make_skill
+    hand = TaskConfig(type="hand_base", name="grip", kp=100, kd=20, goal=[0.3, -0.2, 1.0])
+    follow = TaskConfig(type="base_follow_hand", follow="grip", kp=5, kd=4,
+                        yaw_compensation=1.0)
+    skill = make_skill(SkillConfig(name="guide", levels=[[hand], [follow]]))
+    assert list(skill.task("base_follow_hand").CompensationMask()) == [0.0, 0.0, 1.0]
+    base = make_skill(SkillConfig(name="b", levels=[[TaskConfig(type="base", kd=2.0,
+                                                                 yaw_compensation=0.5)]]))
+    assert list(base.task("base").CompensationMask()) == [0.0, 0.0, 0.5]
+    assert list(make_skill(SkillConfig(name="c", levels=[[TaskConfig(type="base", kd=2.0)]]))
+                .task("base").CompensationMask()) == [0.0, 0.0, 0.0]  # off by default
+    with pytest.raises(ValueError, match=r"levels\[0\]\[0\].*yaw_compensation must be in"):
+        make_skill(SkillConfig(name="d", levels=[[TaskConfig(type="base", kd=2.0,
+                                                              yaw_compensation=2.0)]]))
+
+
 def test_follow_hand_holds_the_goal_heading(model, cset):
     """The yaw row of the command is heading_kp (goal yaw - yaw) - kd yaw rate, the
     yaw read from the plant's base pose (here the random state's, any yaw)."""

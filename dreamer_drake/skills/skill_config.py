@@ -58,6 +58,9 @@ class TaskConfig:
     # holding the heading at the goal's yaw (goal: [x, y, yaw], only yaw used; 0 off).
     deadband: float = 0.01
     heading_kp: float = 0.0
+    # base and base_follow_hand tasks: the fraction (0..1) of the levels above's
+    # reaction on the base's yaw that the wheels cancel (x, y stay compliant).
+    yaw_compensation: float = 0.0
 
 
 @dataclass
@@ -135,8 +138,13 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             task = cls(name, hand_task=hand, **kwargs)
             task.SetParameter("deadband", config.deadband)
             task.SetParameter("heading_kp", config.heading_kp)
+            task.SetParameter("yaw_compensation", config.yaw_compensation)
             return task
-        if config.type in ("com", "base") and goal is None:
+        if config.type == "base":
+            task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
+            task.SetParameter("yaw_compensation", config.yaw_compensation)
+            return task
+        if config.type == "com" and goal is None:
             return cls(name, **kwargs)
         if goal is None:
             raise ValueError(f"task type '{config.type}' needs a goal or a path")
