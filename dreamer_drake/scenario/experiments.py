@@ -8,6 +8,7 @@ compare them within one invocation."""
 
 from concurrent.futures import ProcessPoolExecutor
 import json
+import multiprocessing
 from pathlib import Path
 import platform
 
@@ -46,7 +47,10 @@ def run_experiments(outdir, jobs: int = 1, names=EXPERIMENTS, duration=None) -> 
         raise ValueError(f"no scenario file for {unknown} in {DIAGRAMS}")
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+    # Spawned, not forked: the caller may have threads (Drake, BLAS), and a fork of a
+    # multi-threaded process can deadlock.
+    with ProcessPoolExecutor(max_workers=max(1, jobs),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = {n: pool.submit(run_experiment, n, str(out), duration) for n in names}
         results = {n: f.result() for n, f in futures.items()}
     summary = {"machine": f"{platform.node()} {platform.machine()}, Python "
