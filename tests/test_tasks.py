@@ -477,3 +477,31 @@ def test_follow_hand_holds_the_goal_heading(model, cset):
                                  rel=1e-9, abs=1e-12)
     task.SetParameter("heading_kp", 0.0)
     assert task.Command(tick, kin)[0][2] == pytest.approx(-4.0 * w_z, rel=1e-9, abs=1e-12)
+
+
+def test_com_slope_offset_moves_the_goal_downhill(model, cset):
+    """ComTask slope_offset c: on a ramp rising along +x at angle a (wheel normals
+    (-sin a, 0, cos a)) the error is taken against the goal moved by c tan(a) towards
+    -x (downhill); on flat ground, and with c = 0 (the default), nothing moves."""
+    from dreamer_drake.tasks import ComTask
+    rng = np.random.default_rng(8)
+    q, v = random_state(model, rng, tilt=0.0)
+    ctx = model.plant.CreateDefaultContext()
+    model.SetState(q, v, ctx)
+    a = math.radians(8.0)
+    ramp = np.tile([-math.sin(a), 0.0, math.cos(a)], 3)
+    task = ComTask(kp=25.0, kd=10.0)
+    assert task.Parameters()["slope_offset"] == 0.0
+    errors = {}
+    for c in (0.0, 0.14):
+        task.SetParameter("slope_offset", c)
+        for name, normals in (("flat", FLAT), ("ramp", ramp)):
+            tick = TickData(model, ctx, 0.0, v, cset.Calc(ctx, normals).kinematics)
+            kin = task.Kinematics(tick)
+            errors[c, name] = (task.Command(tick, kin)[1], kin.x)
+    for name in ("flat", "ramp"):
+        e0, x0 = errors[0.0, name]
+        np.testing.assert_allclose(e0, -x0, atol=1e-12)  # the goal is the centroid
+    np.testing.assert_allclose(errors[0.14, "flat"][0], errors[0.0, "flat"][0], atol=1e-12)
+    shift = errors[0.14, "ramp"][0] - errors[0.0, "ramp"][0]
+    np.testing.assert_allclose(shift, [-0.14 * math.tan(a), 0.0], atol=1e-12)

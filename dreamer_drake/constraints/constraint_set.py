@@ -24,6 +24,11 @@ class ContactKinematics:
         self._v = v
         self._cache = {}
 
+    @property
+    def normals(self) -> np.ndarray:
+        """(3, 3): the terrain normal under each wheel (rows)."""
+        return self._normals
+
     def wheel(self, i):
         if i not in self._cache:
             self._cache[i] = self._wheels[i].Evaluate(self._context, self._normals[i], self._v)

@@ -49,16 +49,27 @@ def balance_skill(*, base_hold_kp: float = 0.0, posture_law="weighted", **com_kw
                              Level([posture_task()])], posture_law=posture_law)
 
 
+# The kinesthetic skill's CoM goal moves this far downhill per unit tan(slope) (m): 2 cm
+# at 8 deg. Measured, one compressed 8 deg climb (true state): with the paper's goal
+# (0) the arm folded into its stops and the robot fell at 8.6 s; with 0.14 m it
+# climbed 0.96 m, CoM error max 2.1 cm (ComTask's docstring says why).
+KINESTHETIC_COM_SLOPE_OFFSET = 0.14
+
+
 def kinesthetic_skill(hand_base_goal=NOMINAL_HAND_BASE, *, hand_kp=100.0, hand_kd=20.0,
                       follow_kp=5.0, follow_kd=4.0, max_speed=0.5,
+                      com_slope_offset=KINESTHETIC_COM_SLOPE_OFFSET,
                       posture_law="weighted") -> Skill:
     """The slope skill: CoM > hand relative to base > base following the hand >
     posture. The paper's hierarchy plus a base level below the hand: the base drives
     where the person pulls the hand (BaseFollowHandTask; follow_kp 0 makes it a plain
-    damping of the base, the paper's passive base)."""
+    damping of the base, the paper's passive base). com_slope_offset 0: the paper's
+    CoM goal (the centroid) on slopes too."""
     hand = HandBaseTask(kp=hand_kp, kd=hand_kd, goal=hand_base_goal)
+    com = com_task()
+    com.SetParameter("slope_offset", com_slope_offset)
     return Skill("kinesthetic", [
-        Level([com_task()]),
+        Level([com]),
         Level([hand]),
         Level([BaseFollowHandTask(kp=follow_kp, kd=follow_kd, max_velocity=max_speed,
                                   hand_task=hand)]),

@@ -61,6 +61,9 @@ class TaskConfig:
     # base and base_follow_hand tasks: the fraction (0..1) of the levels above's
     # reaction on the base's yaw that the wheels cancel (x, y stay compliant).
     yaw_compensation: float = 0.0
+    # com task: its goal moved downhill by this times tan(slope) on a slope (m; 0: the
+    # support centroid, the paper's goal).
+    slope_offset: float = 0.0
 
 
 @dataclass
@@ -144,8 +147,10 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
             task.SetParameter("yaw_compensation", config.yaw_compensation)
             return task
-        if config.type == "com" and goal is None:
-            return cls(name, **kwargs)
+        if config.type == "com":
+            task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
+            task.SetParameter("slope_offset", config.slope_offset)
+            return task
         if goal is None:
             raise ValueError(f"task type '{config.type}' needs a goal or a path")
         return cls(name, goal=goal, **kwargs)

@@ -10,7 +10,18 @@ are parallel to the terrain plane, where each contact point keeps a fixed offset
 -R n from its wheel centre).
 
 With relative=False the coordinate is the CoM's world x, y (absolute goal).
+
+slope_offset c (m, run-time parameter, 0 = off, the paper's goal): on a slope the goal
+is moved downhill by c tan(slope) (from the mean of the wheels' terrain normals n:
+c n_xy / n_z). Why: facing uphill, the centroid itself is at the edge of what the
+upper body can reach with the hand held in the base frame (1.4 cm short of it at
+7 deg, 3.4 cm at 10 deg: analysis/tilt_limits.py min_centroid_offset), so a CoM level
+chasing it leans the torso into the hip's stop and folds the arm into its stops; a
+goal c tan(slope) downhill keeps the posture inside the joint range and the support
+margin large (at 16 deg with c = 0.14 m: 4.1 cm of the 12 cm to the rear edge).
 """
+
+import math
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
@@ -21,6 +32,7 @@ from dreamer_drake.tasks.task import Task, TaskKinematics
 class ComTask(Task):
     dim = 2
     default_svd_threshold = 1e-5  # 1/kg: the CoM's inverse inertia is ~1/20 .. 1/70
+    extra_parameters = {"slope_offset": 0.0}
 
     def __init__(self, name="com", *, goal=(0.0, 0.0), relative: bool = True, **kwargs):
         self.relative = bool(relative)
@@ -40,6 +52,22 @@ class ComTask(Task):
             J = J - sum(w.J_centre[:2] for w in wheels) / 3.0
             bias = bias - sum(w.bias_centre[:2] for w in wheels) / 3.0
         return TaskKinematics(p, J @ tick.v, J, bias)
+
+
+    def SlopeOffset(self, tick) -> np.ndarray:
+        """The goal's shift downhill on a slope, c tan(slope) (world x, y)."""
+        c = self._params["slope_offset"]
+        if c <= 0 or not self.relative:
+            return np.zeros(2)
+        n = np.mean(tick.contacts.normals, axis=0)
+        if not n[2] > math.cos(math.radians(60.0)):
+            return np.zeros(2)  # not a terrain a wheel stands on
+        return c * n[:2] / n[2]
+
+    def Command(self, tick, kin):
+        goal = self.GoalAt(tick)
+        e = self.Error(kin.x, goal.position(tick.t) + self.SlopeOffset(tick))
+        return self.Feedback(e, goal.velocity(tick.t) - kin.xd, goal.acceleration(tick.t)), e
 
 
 def support_centroid(contacts, wheels=(0, 1, 2)) -> np.ndarray:
