@@ -175,3 +175,18 @@ def test_push_responses_from_a_known_signal():
     assert first["return_time_s"] == pytest.approx(1.6167 - 1.2, abs=2e-3)
     assert second["peak_deviation_m"] == pytest.approx(0.008)
     assert second["return_time_s"] is None
+
+
+def test_skill_parameters_are_set_before_the_run_and_checked():
+    s = Scenario(skill_parameters={"kinesthetic.com.slope_offset": 0.2,
+                                   "balance.posture.kp": 12.0})
+    skills = make_skills(s)
+    assert skills["kinesthetic"].task("com").Parameters()["slope_offset"] == 0.2
+    assert skills["balance"].task("posture").kp == 12.0
+    assert make_skills(Scenario())["kinesthetic"].task("com").Parameters()["slope_offset"] \
+        == pytest.approx(0.14)  # the skill's default, untouched by the other scenario
+    for bad, match in (({"nope.com.kp": 1.0}, "unknown skill 'nope'"),
+                       ({"kinesthetic.nope.kp": 1.0}, "unknown task 'nope'"),
+                       ({"kinesthetic.com.slope_offset": -1.0}, "slope_offset")):
+        with pytest.raises(ValueError, match=match):
+            make_skills(Scenario(skill_parameters=bad))

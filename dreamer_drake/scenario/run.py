@@ -64,6 +64,15 @@ def make_skills(scenario) -> dict:
     skills = builtin_skills()
     for k, cfg in enumerate(scenario.skills):
         skills[cfg.name] = make_skill(cfg, f"skills[{k}]")
+    for key, value in scenario.skill_parameters.items():
+        name, _, rest = key.partition(".")
+        if name not in skills:
+            raise ValueError(f"skill_parameters: '{key}': unknown skill '{name}', have "
+                             f"{sorted(skills)}")
+        try:
+            skills[name].SetParameter(rest, value)
+        except (KeyError, ValueError) as e:
+            raise ValueError(f"skill_parameters: '{key}': {e}") from None
     if scenario.initial_skill not in skills:
         raise ValueError(f"initial_skill: unknown skill '{scenario.initial_skill}', have "
                          f"{sorted(skills)}")

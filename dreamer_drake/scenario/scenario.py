@@ -66,6 +66,9 @@ class Scenario:
     # Extra skills (added to the built-in hold, safe, balance, kinesthetic,
     # hand_tracking; a skill of the same name replaces the built-in one).
     skills: list[SkillConfig] = field(default_factory=list)
+    # Run-time parameters of the skills set before the run, 'skill.task.param': value
+    # (the names of ControllerSystem.Parameters(), e.g. kinesthetic.com.slope_offset).
+    skill_parameters: dict[str, float] = field(default_factory=dict)
     # The skill requested at start, and the motor switches at start.
     initial_skill: str = "hold"
     upper_body_enabled: bool = False
