@@ -31,6 +31,41 @@ class TiltLimit:
     posture: np.ndarray
 
 
+class _PostureSpace:
+    """The upper-body postures of the control model with the base level at the origin:
+    the joints' bounds and a context set to a posture (the thorax follows the hip, the
+    wire)."""
+
+    def __init__(self, model):
+        idx = model.indices
+        self.model = model
+        self._qi = idx.q_indices(UPPER_BODY_JOINTS)
+        self._hip, self._thorax = idx.joints["hip_pitch"].q, idx.joints["thorax_pitch"].q
+        self.lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+        self.hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+        self.bounds = list(zip(self.lo, self.hi))
+        self.context = model.plant.CreateDefaultContext()
+        self._q0 = model.DefaultPositions()
+        model.plant.SetPositions(self.context, self._q0)
+        self.triangle = _triangle(model, self.context)
+
+    def Set(self, x):
+        """Sets the posture x (UPPER_BODY_JOINTS order); returns the context."""
+        q = self._q0.copy()
+        q[self._qi] = x
+        q[self._thorax] = q[self._hip]
+        self.model.plant.SetPositions(self.context, q)
+        return self.context
+
+    def Com(self, x) -> np.ndarray:
+        return self.model.plant.CalcCenterOfMassPositionInWorld(
+            self.Set(x), [self.model.model_instance])
+
+    def RandomStarts(self, nominal, restarts, seed):
+        rng = np.random.default_rng(seed)
+        return [nominal] + [rng.uniform(self.lo, self.hi) for _ in range(restarts)]
+
+
 def _triangle(model, context):
     pts = []
     for body, R in zip(model.wheel_bodies, model.wheel_radius):
@@ -60,31 +95,17 @@ def _ray_to_boundary(p, d, tri) -> float:
 
 
 def tilt_limit(model, direction_deg: float, nominal: np.ndarray, restarts=8, seed=0) -> TiltLimit:
-    idx = model.indices
-    qi = idx.q_indices(UPPER_BODY_JOINTS)
-    hip, thorax = idx.joints["hip_pitch"].q, idx.joints["thorax_pitch"].q
-    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
-    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
-    ctx = model.plant.CreateDefaultContext()
-    q0 = model.DefaultPositions()
-    model.plant.SetPositions(ctx, q0)
-    tri = _triangle(model, ctx)
+    space = _PostureSpace(model)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
 
     def alpha(x):
-        q = q0.copy()
-        q[qi] = x
-        q[thorax] = q[hip]
-        model.plant.SetPositions(ctx, q)
-        c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
-        r = _ray_to_boundary(c[:2], d, tri)
-        return math.atan2(r, c[2])
+        c = space.Com(x)
+        return math.atan2(_ray_to_boundary(c[:2], d, space.triangle), c[2])
 
-    rng = np.random.default_rng(seed)
     best_x, best = nominal.copy(), alpha(nominal)
-    for x0 in [nominal] + [rng.uniform(lo, hi) for _ in range(restarts)]:
+    for x0 in space.RandomStarts(nominal, restarts, seed):
         res = scipy.optimize.minimize(lambda x: -alpha(x), x0, method="L-BFGS-B",
-                                      bounds=list(zip(lo, hi)))
+                                      bounds=space.bounds)
         if -res.fun > best:
             best, best_x = -res.fun, res.x
     return TiltLimit(direction_deg, math.degrees(best), math.degrees(alpha(nominal)), best_x)
@@ -99,13 +120,7 @@ def friction_limit(model, direction_deg: float, posture: np.ndarray, mu: float) 
     The normal forces N_i follow from the balance of the normal force and the two
     tipping moments about the CoM's projection. The limit is the largest alpha with
     |F_i| <= mu N_i for every wheel (bisection); above the tipping limit N_i < 0."""
-    idx = model.indices
-    ctx = model.plant.CreateDefaultContext()
-    q = model.DefaultPositions()
-    qi = idx.q_indices(UPPER_BODY_JOINTS)
-    q[qi] = posture
-    q[idx.joints["thorax_pitch"].q] = q[idx.joints["hip_pitch"].q]
-    model.plant.SetPositions(ctx, q)
+    ctx = _PostureSpace(model).Set(posture)
     m = model.plant.CalcTotalMass(ctx, [model.model_instance])
     g = 9.81
     c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
@@ -146,15 +161,13 @@ def friction_limit(model, direction_deg: float, posture: np.ndarray, mu: float) 
 def best_friction_limit(model, direction_deg, nominal, mu, restarts=4, seed=0):
     """(alpha_max_deg, posture): friction_limit maximized over the upper-body posture
     within the joint limits (Powell's method from the nominal and random starts)."""
-    idx = model.indices
-    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
-    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
-    rng = np.random.default_rng(seed)
+    space = _PostureSpace(model)
+    lo, hi = space.lo, space.hi
     best_x, best = nominal.copy(), friction_limit(model, direction_deg, nominal, mu)
-    for x0 in [nominal] + [rng.uniform(lo, hi) for _ in range(restarts)]:
+    for x0 in space.RandomStarts(nominal, restarts, seed):
         res = scipy.optimize.minimize(
             lambda x: -friction_limit(model, direction_deg, np.clip(x, lo, hi), mu), x0,
-            method="Powell", bounds=list(zip(lo, hi)), options={"maxfev": 1500, "xtol": 1e-3})
+            method="Powell", bounds=space.bounds, options={"maxfev": 1500, "xtol": 1e-3})
         if -res.fun > best:
             best, best_x = -res.fun, np.clip(res.x, lo, hi)
     return best, best_x
@@ -169,45 +182,29 @@ def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
     frame; the kinesthetic skill's hand-base level): SLSQP from the nominal posture and
     random starts. In the plane's frame the CoM's gravity line meets the plane at p =
     c_xy + c_z tan(alpha) d; the distance along d shrinks by cos(alpha) seen from above."""
-    idx = model.indices
-    qi = idx.q_indices(UPPER_BODY_JOINTS)
-    hip, thorax = idx.joints["hip_pitch"].q, idx.joints["thorax_pitch"].q
-    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
-    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
-    ctx = model.plant.CreateDefaultContext()
-    q0 = model.DefaultPositions()
-    model.plant.SetPositions(ctx, q0)
-    centroid = _triangle(model, ctx).mean(axis=0)
+    space = _PostureSpace(model)
+    centroid = space.triangle.mean(axis=0)
     a = math.radians(alpha_deg)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
 
-    def set_posture(x):
-        q = q0.copy()
-        q[qi] = x
-        q[thorax] = q[hip]
-        model.plant.SetPositions(ctx, q)
-
     def offset(x):
-        set_posture(x)
-        c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+        c = space.Com(x)
         r = c[:2] + c[2] * math.tan(a) * d - centroid
         along = r @ d
         return r - along * d + along * math.cos(a) * d
 
     def hand(x):
-        set_posture(x)
-        p = model.plant.CalcPointsPositions(ctx, model.hand_frame, np.zeros(3),
+        p = model.plant.CalcPointsPositions(space.Set(x), model.hand_frame, np.zeros(3),
                                             model.world_frame).reshape(3)
         return p - np.asarray(hand_base_goal, float)  # the base sits at the origin, level
 
     cons = [] if hand_base_goal is None else [{"type": "eq", "fun": hand}]
-    rng = np.random.default_rng(seed)
     best, best_x = math.inf, nominal.copy()
-    for x0 in [nominal] + [rng.uniform(lo, hi) for _ in range(restarts)]:
+    for x0 in space.RandomStarts(nominal, restarts, seed):
         res = scipy.optimize.minimize(lambda x: float(offset(x) @ offset(x)), x0,
-                                      method="SLSQP", bounds=list(zip(lo, hi)),
+                                      method="SLSQP", bounds=space.bounds,
                                       constraints=cons, options={"maxiter": 300, "ftol": 1e-12})
-        x = np.clip(res.x, lo, hi)
+        x = np.clip(res.x, space.lo, space.hi)
         feasible = hand_base_goal is None or np.linalg.norm(hand(x)) < 1e-4
         if feasible and np.linalg.norm(offset(x)) < best:
             best, best_x = float(np.linalg.norm(offset(x))), x

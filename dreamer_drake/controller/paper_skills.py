@@ -52,7 +52,7 @@ def balance_skill(*, base_hold_kp: float = 0.0, posture_law="weighted", **com_kw
 # The kinesthetic skill's CoM goal moves this far downhill per unit tan(slope) (m): 2 cm
 # at 8 deg. Measured, one compressed 8 deg climb (true state): with the paper's goal
 # (0) the arm folded into its stops and the robot fell at 8.6 s; with 0.14 m it
-# climbed 0.96 m, CoM error max 2.1 cm (ComTask's docstring says why).
+# climbed 0.94 m, CoM error max 2.0 cm (ComTask's docstring says why).
 KINESTHETIC_COM_SLOPE_OFFSET = 0.14
 
 

@@ -285,8 +285,8 @@ class WholeBodyControl:
         guard = guard + self.traction.Torque(slip, self.slip_damping)
         guarded = np.flatnonzero(guard)
         if guarded.size:
-            result.status.joint_limit_guard = tuple(ACTUATED_JOINTS[k] for k in guarded
-                                                    if k >= len(WHEEL_JOINTS))
+            result.status.joint_limit_guard = tuple(
+                ACTUATED_JOINTS[k] for k in guarded if ACTUATED_JOINTS[k] not in WHEEL_JOINTS)
             tau = tau + guard
         if self.apply_torque_limits:
             first = [guard] if guarded.size else []

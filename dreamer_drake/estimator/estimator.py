@@ -338,7 +338,7 @@ class _Layout:
     """Slices of the estimator's discrete state vector."""
 
     def __init__(self, nq, nv, n_enc):
-        sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3), ("v_lin_prev", 3),
+        sizes = [("q", nq), ("v", nv), ("normals", 9), ("bias", 3),
                  ("v_odo_prev", 3), ("slip_time", 1),
                  ("vel_acc_bias", 3), ("tilt_error_lp", 1),
                  ("acc_lp", 3), ("acc_f", 3), ("acc_bias", 3), ("enc_q", n_enc),
@@ -681,7 +681,6 @@ class EstimatorCore:
                 s[L.init_acc] -= R.T @ a_raw
             alpha = dt / (gains.accel_filter_tau + dt)
             s[L.acc_lp] += alpha * (a_raw - s[L.acc_lp])
-            s[L.v_lin_prev] = v_hat
             if c.terrain_position_gain > 0 and imu_ok and not startup and self._map_heights:
                 centres = self._WheelCentres(q)
                 shift = dt * c.terrain_position_gain * self._TerrainPositionError(q, centres)
@@ -703,7 +702,7 @@ class EstimatorCore:
         velocity_fusion_max_slip over the gate. Updates the slip timer and b in s."""
         L, c, dt = self.layout, self.config, self.dt
         a = R @ (acc - s[L.vel_acc_bias]) - np.array([0.0, 0.0, GRAVITY])
-        v_pred = s[L.v_lin_prev] + dt * a
+        v_pred = s[L.v][self._J_lin] + dt * a  # the last tick's estimate
         r = v_odometry - v_pred
         n = float(np.linalg.norm(r))
         if n <= c.velocity_fusion_gate:
