@@ -28,7 +28,8 @@ class ControllerSystem(Diagram):
     def __init__(self, model, skills: dict, *, initial_skill="hold", period=1e-3,
                  safety: SafetyConfig | None = None, state_source="estimator",
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
-                 initial_pose=None, terrain_map=None, joint_limit_guard=None):
+                 initial_pose=None, terrain_map=None, joint_limit_guard=None,
+                 joint_limits=None):
         super().__init__()
         if state_source not in STATE_SOURCES:
             raise ValueError(f"state_source '{state_source}' unknown, allowed {list(STATE_SOURCES)}")
@@ -37,7 +38,8 @@ class ControllerSystem(Diagram):
         self.controller = b.AddNamedSystem("whole_body_controller",
                                            WholeBodyController(
                                                model, period,
-                                               joint_limit_guard=joint_limit_guard))
+                                               joint_limit_guard=joint_limit_guard,
+                                               joint_limits=joint_limits))
         self.fsm = b.AddNamedSystem("skill_fsm", SkillFSM(
             skills, initial_skill=initial_skill, period=period, safety=safety,
             upper_body_enabled=upper_body_enabled, base_enabled=base_enabled, nq=model.nq))

@@ -20,6 +20,7 @@ This module is pure computation (no Drake system); controller/whole_body_control
 wraps it in a LeafSystem.
 """
 
+import copy
 from dataclasses import dataclass, field
 import time
 
@@ -27,11 +28,13 @@ import numpy as np
 
 from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuard, JointLimitGuardConfig
+from dreamer_drake.controller.joint_limit_level import JointLimitLevel, JointLimitLevelConfig
 from dreamer_drake.controller.posture_law import (
     ProjectorHistory, weighted_posture_command)
 from dreamer_drake.controller.torque_limits import limit_by_priority
 from dreamer_drake.controller.traction_control import TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
+from dreamer_drake.dynamics.constrained_dynamics import pinv_psd
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.tasks import PostureTask, TickData
 
@@ -63,6 +66,9 @@ class ControlStatus:
     saturated: bool = False  # the torque limiter acted
     # Motors the joint-limit guard acted on this tick (ACTUATED_JOINTS names).
     joint_limit_guard: tuple = ()
+    # Joints whose acceleration the joint-limit level saturated this tick (names).
+    joint_limits_saturated: tuple = ()
+    passes: int = 1  # hierarchy passes this tick (joint_limit_level.py)
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
     wheel_slip: tuple = ()
@@ -88,6 +94,9 @@ class ControlResult:
     level_torques: list = field(default_factory=list)
     commands: list = field(default_factory=list)  # u_k per level
     jacobians: list = field(default_factory=list)  # J_k per level
+    # The torque of the saturated joints' level (joint_limit_level.py), None: no joint
+    # saturated. Part of tau; first in priority for the torque limiter.
+    saturation_torque: np.ndarray | None = None
     drifts: list = field(default_factory=list)  # J̇_k v per level
 
     def PredictedAccelerations(self) -> np.ndarray:
@@ -115,8 +124,10 @@ class WholeBodyControl:
                  projector_filter_tau: float = DEFAULT_PROJECTOR_FILTER_TAU,
                  apply_torque_limits: bool = True,
                  joint_limit_guard: JointLimitGuardConfig | None = None,
-                 slip_damping: float = DEFAULT_SLIP_DAMPING):
+                 slip_damping: float = DEFAULT_SLIP_DAMPING,
+                 joint_limits: JointLimitLevelConfig | None = None):
         self.model = model
+        self.joint_limit_level = JointLimitLevel(model, joint_limits)
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.traction = TractionControl(model)
         self.slip_damping = slip_damping  # N m s/rad on a wheel's slip (traction_control.py)
@@ -198,15 +209,72 @@ class WholeBodyControl:
         if timing is not None:
             t2 = time.perf_counter()
             timing["constrained_dynamics"] = t2 - t1
-            timing["levels"] = []
         tick = TickData(m, m.context, t, v, rows.kinematics)
+        result = self._Hierarchy(tick, dyn, skill, memory, None)
+        if self.joint_limit_level.enabled:
+            result = self._SaturateJointLimits(q, v, tick, dyn, skill, memory, result)
+        if timing is not None:
+            t2 = time.perf_counter()
+        tau = result.tau
+        # The joint-limit guard and the traction control on top, first in priority for
+        # the torque limiter.
+        guard = self.joint_limit_guard.Torque(q, v, dyn.A)
+        slip = self.traction.Slip(rows, v)
+        result.status.wheel_slip = tuple(slip)
+        guard = guard + self.traction.Torque(slip, self.slip_damping)
+        guarded = np.flatnonzero(guard)
+        if guarded.size:
+            result.status.joint_limit_guard = tuple(
+                ACTUATED_JOINTS[k] for k in guarded if ACTUATED_JOINTS[k] not in WHEEL_JOINTS)
+            tau = tau + guard
+        if self.apply_torque_limits:
+            first = ([guard] if guarded.size else []) + \
+                ([result.saturation_torque] if result.saturation_torque is not None else [])
+            tau, alphas, clipped = limit_by_priority(first + result.level_torques,
+                                                     self.limits)
+            alphas = alphas[len(first):]
+            for st, alpha in zip(result.status.levels, alphas):
+                st.torque_scale = float(alpha)
+                if alpha < 1.0:
+                    st.feasible = False
+            result.status.saturated = bool(np.any(alphas < 1.0))
+            result.status.clipped = clipped
+        if not skill.base_enabled:
+            tau = tau.copy()
+            tau[:3] = -self.wheel_damping * v[self._wheel_v]
+        if not skill.upper_body_enabled:
+            tau = tau.copy()
+            tau[3:] = 0.0
+        result.tau = np.clip(tau, -self.limits, self.limits) if self.apply_torque_limits else tau
+        if timing is not None:
+            timing["torque_limits"] = time.perf_counter() - t2
+        return result
+
+    def _Hierarchy(self, tick, dyn, skill, memory, saturated) -> ControlResult:
+        """One pass of Algorithm 1 over the skill's levels, below the saturated joints'
+        level (joint_limit_level.py) when `saturated` (J, qdd) is given."""
+        timing = self.timing
+        if timing is not None:
+            t2 = time.perf_counter()
+            timing["levels"] = []
         phi, UNbar = dyn.phi_star, dyn.UNbar
         N_star = np.eye(self._nu)
         tau = np.zeros(self._nu)
         # The part of tau that only cancels drift (every level's tau_k at u_k = 0):
         # what a compliant level compensates of the levels above.
         tau_bias = np.zeros(self._nu)
-        result = ControlResult(tau, ControlStatus(t=t), dyn)
+        result = ControlResult(tau, ControlStatus(t=tick.t), dyn)
+        if saturated is not None:
+            # The saturated joints' accelerations prescribed, drift and all compensated;
+            # the levels below treat the whole of it as bias (it is not a feedback a
+            # compliant level should yield to).
+            J, u = saturated
+            G = J @ UNbar
+            Lambda, _ = pinv_psd(G @ phi @ G.T)
+            tau = G.T @ (Lambda @ (u - J @ dyn.qdd0))
+            tau_bias = tau.copy()
+            result.saturation_torque = tau
+            N_star = N_star - (phi @ G.T @ Lambda) @ G
         for level in skill.levels:
             kins = [task.Kinematics(tick) for task in level.tasks]
             J = np.vstack([k.J for k in kins])
@@ -277,37 +345,28 @@ class WholeBodyControl:
                 t3 = time.perf_counter()
                 timing["levels"].append(t3 - t2)
                 t2 = t3
-        # The joint-limit guard and the traction control on top, first in priority for
-        # the torque limiter.
-        guard = self.joint_limit_guard.Torque(q, v, dyn.A)
-        slip = self.traction.Slip(rows, v)
-        result.status.wheel_slip = tuple(slip)
-        guard = guard + self.traction.Torque(slip, self.slip_damping)
-        guarded = np.flatnonzero(guard)
-        if guarded.size:
-            result.status.joint_limit_guard = tuple(
-                ACTUATED_JOINTS[k] for k in guarded if ACTUATED_JOINTS[k] not in WHEEL_JOINTS)
-            tau = tau + guard
-        if self.apply_torque_limits:
-            first = [guard] if guarded.size else []
-            tau, alphas, clipped = limit_by_priority(first + result.level_torques,
-                                                     self.limits)
-            alphas = alphas[len(first):]
-            for st, alpha in zip(result.status.levels, alphas):
-                st.torque_scale = float(alpha)
-                if alpha < 1.0:
-                    st.feasible = False
-            result.status.saturated = bool(np.any(alphas < 1.0))
-            result.status.clipped = clipped
-        if not skill.base_enabled:
-            tau = tau.copy()
-            tau[:3] = -self.wheel_damping * v[self._wheel_v]
-        if not skill.upper_body_enabled:
-            tau = tau.copy()
-            tau[3:] = 0.0
-        result.tau = np.clip(tau, -self.limits, self.limits) if self.apply_torque_limits else tau
-        if timing is not None:
-            timing["torque_limits"] = time.perf_counter() - t2
+        result.tau = tau
+        return result
+
+    def _SaturateJointLimits(self, q, v, tick, dyn, skill, memory, result):
+        """Saturation in the null space (joint_limit_level.py): re-run the hierarchy
+        with the joints it drives past their acceleration bound prescribed at it."""
+        jl = self.joint_limit_level
+        bounds = jl.Bounds(q, v)
+        saturated = {}
+        # The posture law's filters advance once per tick: every pass starts from the
+        # memory as the tick found it (Update replaces its arrays, a shallow copy keeps
+        # them).
+        start = {k: copy.copy(h) for k, h in memory.projectors.items()}
+        for n in range(1, jl.config.max_passes):
+            new = jl.Violations(dyn.Accelerations(result.tau), bounds, saturated)
+            if not new:
+                break
+            saturated.update(new)
+            memory.projectors = {k: copy.copy(h) for k, h in start.items()}
+            result = self._Hierarchy(tick, dyn, skill, memory, jl.Rows(self.model.nv, saturated))
+            result.status.passes = n + 1
+        result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(saturated))
         return result
 
     def _PostureTorque(self, task, kin, tick, skill, memory, U_r, J_star, Lambda,

@@ -124,6 +124,7 @@ def build(scenario, meshcat=None):
         period=scenario.controller_period, safety=scenario.safety,
         state_source=scenario.state_source, estimator_config=scenario.estimator,
         terrain_map=terrain_map, joint_limit_guard=scenario.joint_limit_guard,
+        joint_limits=scenario.joint_limits,
         upper_body_enabled=scenario.upper_body_enabled,
         base_enabled=scenario.base_enabled,
         initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg))))

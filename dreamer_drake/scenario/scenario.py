@@ -17,6 +17,7 @@ from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
+from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.estimator.estimator import EstimatorConfig
 from dreamer_drake.robot.sensors import SensorConfig
 from dreamer_drake.scenario.disturbances import DisturbancesConfig
@@ -79,6 +80,9 @@ class Scenario:
     # The controller's joint-limit guard (repelling torque near the position limits;
     # optional speed damper).
     joint_limit_guard: JointLimitGuardConfig = field(default_factory=JointLimitGuardConfig)
+    # The joint position limits inside the hierarchy (saturation in the null space;
+    # controller/joint_limit_level.py). Off by default.
+    joint_limits: JointLimitLevelConfig = field(default_factory=JointLimitLevelConfig)
     disturbances: DisturbancesConfig = field(default_factory=DisturbancesConfig)
     # Metrics to report (empty: all that apply); names from METRIC_NAMES.
     metrics: list[str] = field(default_factory=list)
@@ -102,6 +106,7 @@ class Scenario:
         self.terrain.Validate(f"{where}.terrain")
         self.estimator.Validate(f"{where}.estimator")
         self.joint_limit_guard.Validate(f"{where}.joint_limit_guard")
+        self.joint_limits.Validate(f"{where}.joint_limits")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
             raise ValueError(f"{where}.metrics: unknown {unknown}, allowed {list(METRIC_NAMES)}")
