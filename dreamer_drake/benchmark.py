@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
+from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.controller.paper_skills import (
     NOMINAL_HAND_BASE, base_damping_task, com_task, nominal_posture, posture_task)
 from dreamer_drake.model import ControlModel
@@ -31,6 +32,35 @@ def _states(model, n, seed=0):
         v = rng.normal(scale=0.2, size=model.nv)
         out.append((q, v))
     return out
+
+
+def _states_in_range(model, n, seed=0):
+    """n states with the upper-body joints anywhere in their range (thorax = hip), so
+    that joints are near their limits: the joint-limit level's cost."""
+    from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
+    rng = np.random.default_rng(seed)
+    idx = model.indices.joints
+    out = []
+    for _ in range(n):
+        joints = {name: rng.uniform(idx[name].lower, idx[name].upper)
+                  for name in UPPER_BODY_JOINTS}
+        joints["thorax_pitch"] = joints["hip_pitch"]
+        out.append((model.DefaultPositions(joints=joints), rng.normal(scale=0.5, size=model.nv)))
+    return out
+
+
+def _joint_limit_level_figures(model, ticks):
+    """Tick time with the joint-limit level off and on, on the same states in range."""
+    states = _states_in_range(model, 50)
+    off = WholeBodyControl(model)
+    on = WholeBodyControl(model, joint_limits=JointLimitLevelConfig(enabled=True))
+    us_off, _ = _time_ticks(off, paper_skill(), states, ticks)
+    us_on, _ = _time_ticks(on, paper_skill(), states, ticks)
+    passes = [on.Compute(q, v, FLAT, paper_skill(), 0.0).status.passes for q, v in states]
+    return {"median_us_off": float(np.median(us_off)), "median_us_on": float(np.median(us_on)),
+            "p99_us_on": float(np.percentile(us_on, 99)),
+            "states_saturated_fraction": float(np.mean(np.array(passes) > 1)),
+            "passes_mean": float(np.mean(passes))}
 
 
 def _time_ticks(control, skill, states, ticks):
@@ -174,6 +204,7 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
     result["scaling_dofs"] = {"19": {"median_us": result["controller_tick_median_us"]},
                               str(model26.nv): {"median_us": float(np.median(us26)),
                                                 "p99_us": float(np.percentile(us26, 99))}}
+    result["joint_limit_level"] = _joint_limit_level_figures(model, max(200, ticks // 4))
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
     try:
@@ -217,6 +248,12 @@ def _print(r):
         print(f"  {n:5s} {row['median_us']:9.0f} {row['p99_us']:7.0f}")
     for n, row in r["scaling_dofs"].items():
         print(f"  {n} DoF: median {row['median_us']:.0f} us")
+    jl = r.get("joint_limit_level")
+    if jl:
+        print(f"joint-limit level (paper skill, joints anywhere in range, "
+              f"{100 * jl['states_saturated_fraction']:.0f} % of the states saturate a joint, "
+              f"{jl['passes_mean']:.2f} passes on average): median {jl['median_us_off']:.0f} us "
+              f"off, {jl['median_us_on']:.0f} us on (p99 {jl['p99_us_on']:.0f})")
     for n, rtf in r["plant_realtime_factor_by_roller_count"].items():
         print(f"simulated plant, {n} rollers per wheel, zero torques: real-time x{rtf:.2f}")
     for name, row in r.get("scenario_realtime_factor", {}).items():

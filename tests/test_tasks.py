@@ -32,7 +32,7 @@ from dreamer_drake.controller import Level, Skill
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
 from dreamer_drake.tasks import (
-    BaseTask, ComTask, Goal, HandBaseTask, HandOrientationTask, HandPositionTask,
+    BaseHeadingTask, BaseTask, ComTask, Goal, HandBaseTask, HandOrientationTask, HandPositionTask,
     JointTask, PostureTask, TaskKinematics, TickData)
 
 H = 1e-5  # s, central-difference step (see the module docstring)
@@ -130,6 +130,7 @@ def task_cases():
         "posture": (lambda: PostureTask(kp=1.0, kd=1.0, goal=np.zeros(ub)), "any"),
         "joint": (lambda: JointTask("elbow", "right_j3", kp=1.0, kd=1.0, goal=[0.0]), "any"),
         "base": (lambda: BaseTask(kp=1.0, kd=1.0), "level"),
+        "base_heading": (lambda: BaseHeadingTask(kp=1.0, kd=1.0), "level"),
     }
 
 
@@ -210,7 +211,7 @@ def test_jdot_v_matches_finite_difference(model, cset, name):
         factory, kind = (lambda: HandOrientationTask(kp=1.0, kd=1.0, goal=np.eye(3))), "any"
     else:
         factory, _ = task_cases()[name]
-        kind = "level" if name == "base" else "any"
+        kind = "level" if name in ("base", "base_heading") else "any"
     task = factory()
     rng = np.random.default_rng(200 + len(name))
     for _ in range(N_STATES):
@@ -453,6 +454,16 @@ def test_yaw_compensation_from_yaml():
     with pytest.raises(ValueError, match=r"levels\[0\]\[0\].*yaw_compensation must be in"):
         make_skill(SkillConfig(name="d", levels=[[TaskConfig(type="base", kd=2.0,
                                                               yaw_compensation=2.0)]]))
+
+
+def test_base_heading_error_wraps_and_builds_from_yaml():
+    from dreamer_drake.skills.skill_config import SkillConfig, TaskConfig, make_skill
+    task = BaseHeadingTask(kp=20.0, kd=9.0, goal=[3.1])
+    # Goal 3.1 rad, heading -3.1 rad: 0.083 rad the short way round, not 6.2.
+    assert task.Error(np.array([-3.1]), np.array([3.1]))[0] == pytest.approx(6.2 - 2 * math.pi)
+    skill = make_skill(SkillConfig(name="h", levels=[[TaskConfig(type="base_heading", kp=20,
+                                                                 kd=9, goal=[0.5])]]))
+    assert skill.task("base_heading").goal.position(0.0)[0] == 0.5
 
 
 def test_follow_hand_holds_the_goal_heading(model, cset):

@@ -29,7 +29,7 @@ class HandPathConfig:
 @dataclass
 class TaskConfig:
     # Task type: com, hand_position, hand_base, hand_orientation, posture, joint, base,
-    # base_follow_hand.
+    # base_follow_hand, base_heading.
     type: str = ""
     # Unique name in the skill (default: the type).
     name: str = ""
@@ -147,6 +147,8 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
             task.SetParameter("yaw_compensation", config.yaw_compensation)
             return task
+        if config.type == "base_heading":
+            return cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
         if config.type == "com":
             task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
             task.SetParameter("slope_offset", config.slope_offset)

@@ -10,6 +10,7 @@ from dreamer_drake.tasks.posture_task import PostureTask
 from dreamer_drake.tasks.joint_task import JointTask
 from dreamer_drake.tasks.base_task import BaseTask
 from dreamer_drake.tasks.base_follow_hand_task import BaseFollowHandTask
+from dreamer_drake.tasks.base_heading_task import BaseHeadingTask
 
 TASK_TYPES = {
     "com": ComTask,
@@ -20,4 +21,5 @@ TASK_TYPES = {
     "joint": JointTask,
     "base": BaseTask,
     "base_follow_hand": BaseFollowHandTask,
+    "base_heading": BaseHeadingTask,
 }
