@@ -15,6 +15,7 @@ from dreamer_drake.controller.paper_skills import (
     NOMINAL_HAND_BASE, base_damping_task, com_task, nominal_posture, posture_task)
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.paths import dreamer_urdf_path
+from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
 from dreamer_drake.tasks import HandBaseTask, HandOrientationTask, JointTask
 
 FLAT = np.tile([0.0, 0.0, 1.0], 3)
@@ -37,7 +38,6 @@ def _states(model, n, seed=0):
 def _states_in_range(model, n, seed=0):
     """n states with the upper-body joints anywhere in their range (thorax = hip), so
     that joints are near their limits: the joint-limit level's cost."""
-    from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
     rng = np.random.default_rng(seed)
     idx = model.indices.joints
     out = []

@@ -33,9 +33,11 @@ SKILL = ("skills=[{name: reach, levels: [[{type: com, kp: 25, kd: 10, max_veloci
          "kd: 10}], [{type: base, kp: 20, kd: 9}], [{type: posture, kp: 30, kd: 11}]]}]")
 
 
-def reach(guard_enabled: bool):
+def reach(guard_enabled: bool, overrides=()):
+    """(peak q, peak |qd|, the JointIndex, peak base tilt in deg) of the 3 s reach."""
     s = apply_overrides(Scenario(), [SKILL, "initial_skill=reach", "state_source=true_state",
-                                     "upper_body_enabled=true", "base_enabled=true"])
+                                     "upper_body_enabled=true", "base_enabled=true",
+                                     *overrides])
     diagram, parts = build(s)
     control = parts["controller"].controller.control
     # On: the position guard with the speed damper switched on (off by default).
@@ -50,13 +52,15 @@ def reach(guard_enabled: bool):
     model = parts["model"]
     j = model.indices.joints[JOINT]
     rctx = robot.GetMyContextFromRoot(ctx)
-    q_max, qd_max = -np.inf, 0.0
+    q_max, qd_max, tilt_max = -np.inf, 0.0, 0.0
     for k in range(1, 301):
         sim.AdvanceTo(0.01 * k)
         x = robot.GetOutputPort("true_state").Eval(rctx)
         q_max = max(q_max, x[j.q])
         qd_max = max(qd_max, abs(x[model.nq + j.v]))
-    return q_max, qd_max, j
+        _, xq, yq, _ = x[model.indices.base_q[:4]]  # wxyz: tilt = acos(1 - 2 (x^2 + y^2))
+        tilt_max = max(tilt_max, math.degrees(math.acos(min(1.0, 1 - 2 * (xq * xq + yq * yq)))))
+    return q_max, qd_max, j, tilt_max
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +69,7 @@ def runs():
 
 
 def test_without_the_guard_the_joint_hits_its_stop(runs):
-    q_max, qd_max, j = runs[False]
+    q_max, qd_max, j, _ = runs[False]
     print(f"\nguard off: {JOINT} peak {q_max:.4f} rad (limit {j.upper:.4f}), speed "
           f"{qd_max:.2f} rad/s (rated {j.velocity_limit})")
     assert j.upper - q_max < 0.005
@@ -73,7 +77,7 @@ def test_without_the_guard_the_joint_hits_its_stop(runs):
 
 
 def test_with_the_guard_the_joint_stays_off_its_stop_and_within_its_speed(runs):
-    q_max, qd_max, j = runs[True]
+    q_max, qd_max, j, _ = runs[True]
     print(f"\nguard on: {JOINT} peak {q_max:.4f} rad (limit {j.upper:.4f}), speed "
           f"{qd_max:.2f} rad/s (rated {j.velocity_limit})")
     assert j.upper - q_max > 0.01

@@ -9,8 +9,8 @@ gravity, the constraint rows):
   * the same joint pulled away from its limit: not saturated, the torque identical to
     the hierarchy without the level;
   * 40 random states (test_priority's, joints anywhere in their range, velocities up to
-    their rated speeds): no limited joint's acceleration past its bound after the passes,
-    each saturated joint at its bound.
+    their rated speeds), passes not capped (10): every state converges, no limited
+    joint's acceleration past its bound, each saturated joint at its bound.
 On the simulated robot (true state, 3 s, the reach of test_joint_limit_guard.py): the
 joint stays off the plant's hard stop (>= 10 mrad inside; without the level it reaches
 the stop, test_joint_limit_guard.py) and the robot stands.
@@ -20,17 +20,15 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
 
 from dreamer_drake.controller import Level, Skill, WholeBodyControl
 from dreamer_drake.controller import paper_skills
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevel, JointLimitLevelConfig
 from dreamer_drake.model import ControlModel
-from dreamer_drake.scenario.run import build
 from dreamer_drake.scenario.scenario import apply_overrides, Scenario
 from dreamer_drake.tasks import JointTask
-from test_joint_limit_guard import JOINT, SKILL
+from test_joint_limit_guard import JOINT, reach
 from test_priority import FLAT, kkt_accelerations, random_states, kinesthetic
 
 RTOL = 1e-6
@@ -98,7 +96,11 @@ def test_a_joint_pulled_away_from_its_limit_is_left_free(model):
 
 
 def test_random_states_end_within_the_bounds(model):
-    _, on = controls(model)
+    # Passes enough for every state here (at most 5 needed, measured); with the
+    # default 4, 8 of these 40 states are cut short and left to the hard stops.
+    on = WholeBodyControl(model, apply_torque_limits=False,
+                          joint_limit_guard=JointLimitGuardConfig(enabled=False),
+                          joint_limits=JointLimitLevelConfig(enabled=True, max_passes=10))
     level = on.joint_limit_level
     n_saturated = 0
     for q, v in random_states(model, np.random.default_rng(77), 40):
@@ -108,9 +110,8 @@ def test_random_states_end_within_the_bounds(model):
         lo, hi = level.Bounds(q, v)
         scale = np.maximum(1.0, np.maximum(abs(lo), abs(hi)))
         over = np.maximum(qdd - hi, lo - qdd) / scale
-        assert r.status.passes <= level.config.max_passes
-        if r.status.passes < level.config.max_passes:
-            assert np.all(over <= RTOL), (level.names, over)
+        assert r.status.passes < level.config.max_passes  # it converged
+        assert np.all(over <= RTOL), (level.names, over)
         for name in r.status.joint_limits_saturated:
             k = level.names.index(name)
             assert min(abs(qdd[k] - hi[k]), abs(qdd[k] - lo[k])) <= RTOL * scale[k]
@@ -131,25 +132,7 @@ def test_config_errors_name_the_field(model):
 
 
 def test_closed_loop_the_joint_stays_off_its_stop():
-    s = apply_overrides(Scenario(), [SKILL, "initial_skill=reach", "state_source=true_state",
-                                     "upper_body_enabled=true", "base_enabled=true",
-                                     "joint_limits.enabled=true"])
-    diagram, parts = build(s)
-    ctx = diagram.CreateDefaultContext()
-    robot = parts["robot"]
-    robot.SetStanding(robot.GetMyMutableContextFromRoot(ctx), joints={"right_j3": math.pi / 2})
-    sim = Simulator(diagram, ctx)
-    sim.Initialize()
-    model = parts["model"]
-    j = model.indices.joints[JOINT]
-    rctx = robot.GetMyContextFromRoot(ctx)
-    q_max, tilt_max = -np.inf, 0.0
-    for k in range(1, 301):
-        sim.AdvanceTo(0.01 * k)
-        x = robot.GetOutputPort("true_state").Eval(rctx)
-        q_max = max(q_max, x[j.q])
-        w, xq, yq, zq = x[model.indices.base_q[:4]]
-        tilt_max = max(tilt_max, math.degrees(math.acos(min(1.0, 1 - 2 * (xq * xq + yq * yq)))))
+    q_max, _, j, tilt_max = reach(False, ["joint_limits.enabled=true"])
     print(f"\nlevel on: {JOINT} peak {q_max:.4f} rad (limit {j.upper:.4f}); base tilt max "
           f"{tilt_max:.2f} deg")
     assert j.upper - q_max >= 0.01

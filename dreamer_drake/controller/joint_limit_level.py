@@ -43,7 +43,8 @@ from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
 
 @dataclass
 class JointLimitLevelConfig:
-    # On or off (off by default: the scenarios that lean into their stops turn it on).
+    # On or off (off by default: on the scenarios that lean into their stops, the
+    # tilting platform and the steep climbs, it did not help yet; README.md).
     enabled: bool = False
     # The bound holds each joint this far inside its position limit (rad), so that the
     # plant's hard stop (whose force the model does not know) is not met.

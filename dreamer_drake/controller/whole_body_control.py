@@ -94,10 +94,10 @@ class ControlResult:
     level_torques: list = field(default_factory=list)
     commands: list = field(default_factory=list)  # u_k per level
     jacobians: list = field(default_factory=list)  # J_k per level
+    drifts: list = field(default_factory=list)  # J̇_k v per level
     # The torque of the saturated joints' level (joint_limit_level.py), None: no joint
     # saturated. Part of tau; first in priority for the torque limiter.
     saturation_torque: np.ndarray | None = None
-    drifts: list = field(default_factory=list)  # J̇_k v per level
 
     def PredictedAccelerations(self) -> np.ndarray:
         """The control model's constrained accelerations under tau."""

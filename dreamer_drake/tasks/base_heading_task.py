@@ -5,7 +5,9 @@ CoM level's reach. With the upper body at its joint limits (the joint-limit leve
 saturating the hip and arm), the one motion left that moves the CoM relative to the
 support centroid is the whole robot turning about its vertical axis (it rotates the
 CoM's offset): the CoM level then spun the base (measured on the +-9 deg tilting
-platform: 1.4 rad of yaw, the wheels slipping, a fall at 12.8 s).
+platform: 1.4 rad of yaw, the wheels slipping, a fall at 12.8 s). With this level
+above it the yaw held, but the CoM level then accelerated the base like a cart and it
+ran off the platform (a fall at 12.6 s): in no scenario yet.
 """
 
 import math
