@@ -156,3 +156,33 @@ def test_wheel_normal_switches_where_the_wheel_first_touches_the_ramp(slope):
     assert terrain.normal(hi + 1e-6, 0.0)[0] == 0.0
     # Off the ramp's width: the floor.
     assert terrain.wheel_normal(foot + 0.1, 10.0, r, lead)[2] == 1.0
+
+
+@pytest.mark.parametrize("A_deg, B_deg", [(9.0, None), (6.0, 9.0), (9.0, 0.0)])
+def test_tilt_trajectory_swings_between_its_amplitudes_smoothly(A_deg, B_deg):
+    """The platform's prescribed angle peaks at +A and -B once ramped in, starts from
+    rest, and its rate is the angle's derivative (central differences), so the servo
+    is never asked for a jump."""
+    from dreamer_drake.model.simulated_plant import TiltTrajectory
+    T, t0 = 8.0, 2.0
+    traj = TiltTrajectory(math.radians(A_deg), T, t0,
+                          None if B_deg is None else math.radians(B_deg))
+    B = A_deg if B_deg is None else B_deg
+    np.testing.assert_allclose(traj.state_at(t0), [0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(traj.state_at(t0 - 1.0), [0.0, 0.0], atol=0)
+    times = np.linspace(t0 + T, t0 + 3 * T, 16001)  # after the ramp-in period
+    angles = np.degrees([traj.angle(t) for t in times])
+    assert angles.max() == pytest.approx(A_deg, abs=1e-5)
+    assert angles.min() == pytest.approx(-B, abs=1e-5)
+    h = 1e-6
+    for t in np.linspace(t0 - 0.5, t0 + 3 * T, 97):  # through the ramp-in too
+        fd = (traj.angle(t + h) - traj.angle(t - h)) / (2 * h)
+        assert traj.state_at(t)[1] == pytest.approx(fd, abs=1e-7)
+
+
+@pytest.mark.parametrize("value", [-1.0, 46.0])
+def test_bad_negative_tilt_amplitude_is_a_clear_error(value):
+    config = TerrainConfig(kind="tilt")
+    config.tilt.negative_amplitude_deg = value
+    with pytest.raises(ValueError, match=r"tilt\.negative_amplitude_deg: .*out of range"):
+        config.Validate()

@@ -86,12 +86,15 @@ def _sim_urdf_text(urdf_path, rollers: OmniRollerConfig) -> tuple[str, float]:
 
 
 class TiltTrajectory(LeafSystem):
-    """Desired [angle, rate] of the tilting platform: A s(t) sin(2 pi (t - t0) / T), with
-    s a smoothstep from 0 to 1 over the first period (no jump in angle or rate)."""
+    """Desired [angle, rate] of the tilting platform: s(t) (c + a sin(2 pi (t - t0) / T)),
+    with s a smoothstep from 0 to 1 over the first period (no jump in angle or rate),
+    swinging between +A and -B: a = (A + B) / 2, c = (A - B) / 2 (B = A: symmetric)."""
 
-    def __init__(self, amplitude_rad, period_s, start_s):
+    def __init__(self, amplitude_rad, period_s, start_s, negative_amplitude_rad=None):
         super().__init__()
-        self._A, self._T, self._t0 = amplitude_rad, period_s, start_s
+        B = amplitude_rad if negative_amplitude_rad is None else negative_amplitude_rad
+        self._a, self._c = 0.5 * (amplitude_rad + B), 0.5 * (amplitude_rad - B)
+        self._T, self._t0 = period_s, start_s
         self.DeclareVectorOutputPort("desired_state", 2, self._calc)
 
     def angle(self, t):
@@ -107,7 +110,9 @@ class TiltTrajectory(LeafSystem):
         else:
             s, ds = 1.0, 0.0
         ph = w * (t - self._t0)
-        return self._A * np.array([s * math.sin(ph), ds * math.sin(ph) + s * w * math.cos(ph)])
+        a, c = self._a, self._c
+        y = c + a * math.sin(ph)
+        return np.array([s * y, ds * y + s * a * w * math.cos(ph)])
 
     def _calc(self, context, output):
         output.SetFromVector(self.state_at(context.get_time()))
@@ -164,7 +169,8 @@ def AddSimulatedDreamer(builder, config: SimulatedPlantConfig | None = None,
     if terrain.tilt_instance is not None:
         t = config.terrain.tilt
         trajectory = builder.AddSystem(TiltTrajectory(
-            math.radians(t.amplitude_deg), t.period_s, t.start_s))
+            math.radians(t.amplitude_deg), t.period_s, t.start_s,
+            None if t.negative_amplitude_deg is None else math.radians(t.negative_amplitude_deg)))
         trajectory.set_name("tilt_trajectory")
         builder.Connect(trajectory.get_output_port(),
                         plant.get_desired_state_input_port(terrain.tilt_instance))

@@ -32,6 +32,10 @@ class TiltPlatformConfig:
     # Prescribed angle trajectory: a smooth sinusoid amplitude_deg * sin(2 pi t / period)
     # after `start_s`, ramped in over one period to avoid a velocity jump.
     amplitude_deg: float = 0.0
+    # The negative half-cycle's amplitude (deg, >= 0), if it differs: the angle then
+    # swings between +amplitude_deg and -negative_amplitude_deg as a sinusoid about
+    # their mean (smooth; the same ramp-in). None: symmetric.
+    negative_amplitude_deg: float | None = None
     period_s: float = 8.0
     start_s: float = 1.0
     # Servo gains of the platform joint (SAP's implicit PD), stiff enough that the
@@ -72,6 +76,10 @@ class TerrainConfig:
         if not (0.0 <= abs(self.tilt.amplitude_deg) <= 45.0):
             raise ValueError(f"{where}.tilt.amplitude_deg: {self.tilt.amplitude_deg} is out "
                              "of range [-45, 45] deg")
+        neg = self.tilt.negative_amplitude_deg
+        if neg is not None and not (0.0 <= neg <= 45.0):
+            raise ValueError(f"{where}.tilt.negative_amplitude_deg: {neg} is out of range "
+                             "[0, 45] deg")
         if not self.tilt.period_s > 0:
             raise ValueError(f"{where}.tilt.period_s: must be > 0, got {self.tilt.period_s}")
 

@@ -5,6 +5,7 @@ dreamer_drake.scenario.field_docs > diagrams/FIELDS.md`; a test checks it is cur
 import dataclasses
 import inspect
 import re
+import types
 import typing
 
 from dreamer_drake.scenario.scenario import Scenario
@@ -50,6 +51,8 @@ def _rows(cls, prefix, seen):
             nested = next((a for x in inner for a in typing.get_args(x)
                            if dataclasses.is_dataclass(a)), None)
         type_name = getattr(t, "__name__", str(t)).replace("typing.", "")
+        if typing.get_origin(t) in (typing.Union, types.UnionType):  # Optional[T]
+            type_name = " or ".join("None" if a is type(None) else a.__name__ for a in inner)
         if dataclasses.is_dataclass(t):
             type_name = t.__name__
         rows.append(f"| `{name}` | {type_name} | {_default(f)} | {comments.get(f.name) or '(as above)'} |")
