@@ -29,7 +29,7 @@ class ControllerSystem(Diagram):
                  safety: SafetyConfig | None = None, state_source="estimator",
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
                  initial_pose=None, terrain_map=None, joint_limit_guard=None,
-                 joint_limits=None):
+                 joint_limits=None, hand_force_observer=None):
         super().__init__()
         if state_source not in STATE_SOURCES:
             raise ValueError(f"state_source '{state_source}' unknown, allowed {list(STATE_SOURCES)}")
@@ -39,7 +39,8 @@ class ControllerSystem(Diagram):
                                            WholeBodyController(
                                                model, period,
                                                joint_limit_guard=joint_limit_guard,
-                                               joint_limits=joint_limits))
+                                               joint_limits=joint_limits,
+                                               hand_force_observer=hand_force_observer))
         self.fsm = b.AddNamedSystem("skill_fsm", SkillFSM(
             skills, initial_skill=initial_skill, period=period, safety=safety,
             upper_body_enabled=upper_body_enabled, base_enabled=base_enabled, nq=model.nq))

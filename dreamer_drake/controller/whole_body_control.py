@@ -35,6 +35,8 @@ from dreamer_drake.controller.torque_limits import limit_by_priority
 from dreamer_drake.controller.traction_control import TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
 from dreamer_drake.dynamics.constrained_dynamics import pinv_psd
+from dreamer_drake.dynamics.hand_force_observer import (
+    HandForceObserver, HandForceObserverConfig, HandForceObserverState)
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.tasks import PostureTask, TickData
 
@@ -72,6 +74,9 @@ class ControlStatus:
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
     wheel_slip: tuple = ()
+    # The external force estimated at the hand (world, N; hand_force_observer.py),
+    # empty while the observer is off.
+    hand_force: tuple = ()
 
     def __deepcopy__(self, memo):
         # A status is made fresh every tick and never changed after it is published,
@@ -106,8 +111,11 @@ class ControlResult:
 
 @dataclass
 class ControllerMemory:
-    """What the controller carries from tick to tick (the posture law's P history)."""
+    """What the controller carries from tick to tick: the posture law's P history,
+    the hand force observer's filters and the torque sent last."""
     projectors: dict = field(default_factory=dict)
+    hand_force: HandForceObserverState = field(default_factory=HandForceObserverState)
+    last_tau: np.ndarray | None = None
 
 
 class WholeBodyControl:
@@ -125,8 +133,10 @@ class WholeBodyControl:
                  apply_torque_limits: bool = True,
                  joint_limit_guard: JointLimitGuardConfig | None = None,
                  slip_damping: float = DEFAULT_SLIP_DAMPING,
-                 joint_limits: JointLimitLevelConfig | None = None):
+                 joint_limits: JointLimitLevelConfig | None = None,
+                 hand_force_observer: HandForceObserverConfig | None = None):
         self.model = model
+        self.hand_force = HandForceObserver(model, hand_force_observer)
         self.joint_limit_level = JointLimitLevel(model, joint_limits)
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.traction = TractionControl(model)
@@ -182,14 +192,21 @@ class WholeBodyControl:
         q = q.copy()
         q[m.indices.base_q[:4]] = quat / qn
         if skill is None or not getattr(skill, "levels", None):
-            return self._fault(t, v, "no skill (empty task hierarchy)")
+            return self._Sent(memory, self._fault(t, v, "no skill (empty task hierarchy)"))
         try:
             result = self._Compute(q, v, normals / nn[:, None], skill, t,
                                    memory if memory is not None else ControllerMemory())
         except Exception as e:  # a controller must not throw into the simulator
-            return self._fault(t, v, f"{type(e).__name__}: {e}")
+            return self._Sent(memory, self._fault(t, v, f"{type(e).__name__}: {e}"))
         if not np.all(np.isfinite(result.tau)):
-            return self._fault(t, v, "non-finite torque computed")
+            return self._Sent(memory, self._fault(t, v, "non-finite torque computed"))
+        return self._Sent(memory, result)
+
+    @staticmethod
+    def _Sent(memory, result) -> ControlResult:
+        # The hand force observer's next tick needs the torque actually sent.
+        if memory is not None:
+            memory.last_tau = result.tau.copy()
         return result
 
     # ---------------------------------------------------------------------------
@@ -209,12 +226,20 @@ class WholeBodyControl:
         if timing is not None:
             t2 = time.perf_counter()
             timing["constrained_dynamics"] = t2 - t1
+        hand_force = None
+        if self.hand_force.enabled:
+            tau_prev = memory.last_tau if memory.last_tau is not None else np.zeros(self._nu)
+            hand_force, tau_ext, memory.hand_force = self.hand_force.Update(
+                memory.hand_force, dyn, v, tau_prev, t)
+            dyn = dyn.WithExternalForce(tau_ext)
         tick = TickData(m, m.context, t, v, rows.kinematics)
         result = self._Hierarchy(tick, dyn, skill, memory, None)
         if self.joint_limit_level.enabled:
             result = self._SaturateJointLimits(q, v, tick, dyn, skill, memory, result)
         if timing is not None:
             t2 = time.perf_counter()
+        if hand_force is not None:
+            result.status.hand_force = tuple(float(f) for f in hand_force)
         tau = result.tau
         # The joint-limit guard and the traction control on top, first in priority for
         # the torque limiter.
@@ -280,6 +305,13 @@ class WholeBodyControl:
             J = np.vstack([k.J for k in kins])
             Jdot_v = np.concatenate([k.Jdot_v for k in kins])
             a = J @ dyn.qdd0 + Jdot_v
+            if dyn.qdd_ext is not None:
+                # Tasks that yield to the estimated external force (the hand's) do not
+                # cancel its effect: it is left out of their drift.
+                yields = np.concatenate([np.full(task.dim, float(task.yields_to_external_force))
+                                         for task in level.tasks])
+                if np.any(yields):
+                    a = a - yields * (J @ dyn.qdd_ext)
             G = J @ UNbar
             J_star = G @ N_star
             M_inv = J_star @ phi @ J_star.T  # Lambda*^-1

@@ -17,6 +17,7 @@ inverses of positive semi-definite matrices are pseudo-inverses by eigen-decompo
 with a relative threshold, which keeps N_c a projector and lambda_c finite.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,6 +69,18 @@ class ConstrainedDynamics:
     phi_star_rank: int
     UNbar: np.ndarray  # (nv, nu)
     qdd0: np.ndarray  # (nv,) drift acceleration at tau = 0
+    # The part of qdd0 due to a known external generalized force tau_ext (included in
+    # b as b - tau_ext): A^-1 N_c^T tau_ext; zeros without one (WithExternalForce).
+    qdd_ext: np.ndarray | None = None
+
+    def WithExternalForce(self, tau_ext: np.ndarray) -> "ConstrainedDynamics":
+        """The same operators with a known external generalized force tau_ext (nv) on
+        the right-hand side: A qdd + b + g + J_c^T lambda_c = U^T tau + tau_ext. Only b
+        (as b - tau_ext) and the drift change; the operators do not depend on it."""
+        tau_ext = np.asarray(tau_ext, float)
+        qdd_ext = self.A_inv @ (self.N_c.T @ tau_ext)
+        return dataclasses.replace(self, b=self.b - tau_ext, qdd0=self.qdd0 + qdd_ext,
+                                   qdd_ext=qdd_ext)
 
     def Accelerations(self, tau: np.ndarray) -> np.ndarray:
         """The model's constrained accelerations for motor torques tau (nu)."""

@@ -18,7 +18,8 @@ SIGNALS = ("com_x", "com_y", "centroid_x", "centroid_y",
            "hand_goal_x", "hand_goal_y", "hand_goal_z",
            "hand_base_goal_x", "hand_base_goal_y", "hand_base_goal_z",
            "base_x", "base_y", "base_z", "base_vx", "base_vy", "tilt_deg",
-           "wheel_slip", "posture_error", "saturated", "status_valid", "base_yaw")
+           "wheel_slip", "posture_error", "saturated", "status_valid", "base_yaw",
+           "hand_force_x", "hand_force_y", "hand_force_z")
 SIGNAL = {name: k for k, name in enumerate(SIGNALS)}
 
 
@@ -80,4 +81,6 @@ class MetricsProbe(LeafSystem):
         y[25] = 1.0 if status.valid else 0.0
         R = X_WB.rotation().matrix()
         y[26] = math.atan2(R[1, 0], R[0, 0])
+        if status.hand_force:  # the controller's estimate (hand_force_observer.py)
+            y[27:30] = status.hand_force
         output.SetFromVector(y)

@@ -125,6 +125,7 @@ def build(scenario, meshcat=None):
         state_source=scenario.state_source, estimator_config=scenario.estimator,
         terrain_map=terrain_map, joint_limit_guard=scenario.joint_limit_guard,
         joint_limits=scenario.joint_limits,
+        hand_force_observer=scenario.hand_force_observer,
         upper_body_enabled=scenario.upper_body_enabled,
         base_enabled=scenario.base_enabled,
         initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg))))

@@ -18,6 +18,7 @@ from dreamer_drake.model.simulated_plant import default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
+from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.estimator.estimator import EstimatorConfig
 from dreamer_drake.robot.sensors import SensorConfig
 from dreamer_drake.scenario.disturbances import DisturbancesConfig
@@ -83,6 +84,10 @@ class Scenario:
     # The joint position limits inside the hierarchy (saturation in the null space;
     # controller/joint_limit_level.py). Off by default.
     joint_limits: JointLimitLevelConfig = field(default_factory=JointLimitLevelConfig)
+    # The external force at the hand estimated from the model's dynamics and put into
+    # the controller's model (dynamics/hand_force_observer.py). Off by default.
+    hand_force_observer: HandForceObserverConfig = field(
+        default_factory=HandForceObserverConfig)
     disturbances: DisturbancesConfig = field(default_factory=DisturbancesConfig)
     # Metrics to report (empty: all that apply); names from METRIC_NAMES.
     metrics: list[str] = field(default_factory=list)
@@ -107,6 +112,7 @@ class Scenario:
         self.estimator.Validate(f"{where}.estimator")
         self.joint_limit_guard.Validate(f"{where}.joint_limit_guard")
         self.joint_limits.Validate(f"{where}.joint_limits")
+        self.hand_force_observer.Validate(f"{where}.hand_force_observer")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
             raise ValueError(f"{where}.metrics: unknown {unknown}, allowed {list(METRIC_NAMES)}")

@@ -15,6 +15,7 @@ from dreamer_drake.vec3 import cross, skew
 
 class HandBaseTask(Task):
     dim = 3
+    yields_to_external_force = True  # the person moves the hand against its stiffness
     default_svd_threshold = 1e-3
 
     def __init__(self, name="hand_base", **kwargs):

@@ -8,6 +8,7 @@ from dreamer_drake.tasks.task import Task, TaskKinematics
 
 class HandPositionTask(Task):
     dim = 3
+    yields_to_external_force = True  # the person moves the hand against its stiffness
     default_svd_threshold = 1e-3  # 1/kg: the hand's inverse inertia is ~0.1-1
 
     def __init__(self, name="hand", **kwargs):

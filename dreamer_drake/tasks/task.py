@@ -47,6 +47,10 @@ class Task(abc.ABC):
     # (Algorithm 1's "- J_k UNbar phi* tau_prev"); False makes the level compliant to
     # them (see BaseTask).
     compensates_higher_levels: bool = True
+    # Whether the level leaves the effect of the estimated external force on the task
+    # uncancelled (hand tasks: the person displaces the hand against the task's
+    # stiffness; dynamics/hand_force_observer.py). False: compensated like gravity.
+    yields_to_external_force: bool = False
     # Run-time parameters of a concrete task besides the common ones (name: default).
     extra_parameters: dict = {}
 

@@ -1,0 +1,188 @@
+"""The external force at the hand estimated from the model's dynamics
+(dynamics/hand_force_observer.py) and its use in the hierarchy.
+
+On the control model, with a force F on the hand and torques and contact forces that
+hold the robot still, solved directly from Drake's gravity and the constraint rows
+(independent of the observer's row selection):
+  * the observer recovers F exactly (1e-6 relative) on flat ground and with the front
+    wheel on the 16 deg ramp and the rear ones on the flat, where the contact forces
+    are large and unequal: none of them leaks into the estimate;
+  * with F in the model the CoM level's command is what the robot, pulled by F, gets
+    (accelerations from an independent KKT solve with J_h^T F), and the hand level
+    yields: it gets its command plus F's effect; without the observer the CoM level's
+    command is missed by F's effect (so the test can tell).
+On the simulated robot (SAP contact, rollers, the estimator with sensor noise), a 3 s
+run standing with a push of 31 N on the hand for 1.5 s: before the push the estimate's
+mean is within 2 N of 0 and its peaks (the sensors' noise through the 5 Hz filter)
+under 10 N (measured: 0.3 N mean, 6.6 N peak), during the push's last 0.5 s its mean is
+within 10 % + 2 N of the push (measured: 0.3 N off), and from 0.5 s after the push
+ends it is back to the same bounds.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.controller import WholeBodyControl
+from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
+from dreamer_drake.controller.whole_body_control import ControllerMemory
+from dreamer_drake.dynamics import CalcConstrainedDynamics
+from dreamer_drake.dynamics.hand_force_observer import (
+    HandForceObserver, HandForceObserverConfig, HandForceObserverState)
+from dreamer_drake.model import ControlModel
+from dreamer_drake.scenario.metrics_probe import SIGNAL
+from dreamer_drake.scenario.run import run
+from dreamer_drake.scenario.scenario import Scenario, apply_overrides
+from test_priority import FLAT, kinesthetic
+
+RAMP16 = np.array([-math.sin(math.radians(16)), 0.0, math.cos(math.radians(16))])
+# Wheel 0 (the front one) on the 16 deg ramp, the rear two on the flat.
+KINK = np.concatenate([RAMP16, [0, 0, 1], [0, 0, 1]])
+F_HAND = np.array([60.0, -25.0, 30.0])  # N, world: a person pulling forward and up
+
+
+@pytest.fixture(scope="module")
+def model():
+    return ControlModel()
+
+
+def hand_jacobian(model):
+    return model.plant.CalcJacobianTranslationalVelocity(
+        model.context, JacobianWrtVariable.kV, model.hand_frame, np.zeros(3),
+        model.world_frame, model.world_frame)
+
+
+def static_hold(model, q, normals, F):
+    """(tau, lambda, rows) holding the robot still at q (v = 0) with F on the hand:
+    U^T tau - J_c^T lambda = g - J_h^T F, from Drake's gravity (the paper's sign
+    convention A qdd + b + g + J_c^T lambda = U^T tau + J_h^T F)."""
+    model.SetState(q, np.zeros(model.nv))
+    rows = MakeDreamerConstraints(model).Calc(model.context, normals)
+    g = -model.plant.CalcGravityGeneralizedForces(model.context)
+    K = np.hstack([model.U.T, -rows.J.T])
+    sol, *_ = np.linalg.lstsq(K, g - hand_jacobian(model).T @ F, rcond=None)
+    assert np.linalg.norm(K @ sol - (g - hand_jacobian(model).T @ F)) < 1e-9
+    return sol[:model.U.shape[0]], sol[model.U.shape[0]:], rows
+
+
+def kkt_with_force(model, q, v, normals, tau, F):
+    """qdd of [A J_c^T; J_c 0][qdd; lambda] = [U^T tau - b - g + J_h^T F; -J̇_c v]."""
+    model.SetState(q, v)
+    rows = MakeDreamerConstraints(model).Calc(model.context, normals)
+    plant, ctx = model.plant, model.context
+    A = plant.CalcMassMatrix(ctx)
+    rhs = (model.U.T @ tau - plant.CalcBiasTerm(ctx) + plant.CalcGravityGeneralizedForces(ctx)
+           + hand_jacobian(model).T @ F)
+    m = rows.J.shape[0]
+    Kkt = np.block([[A, rows.J.T], [rows.J, np.zeros((m, m))]])
+    return np.linalg.solve(Kkt, np.concatenate([rhs, -rows.Jdot_v]))[:model.nv]
+
+
+def standing(model):
+    return model.DefaultPositions(joints={"right_j3": math.pi / 2})
+
+
+@pytest.mark.parametrize("normals", [FLAT, KINK], ids=["flat", "front_wheel_on_16deg_ramp"])
+def test_a_static_force_on_the_hand_is_recovered_exactly(model, normals):
+    q = standing(model)
+    tau, lam, rows = static_hold(model, q, normals, F_HAND)
+    print(f"\ncontact forces holding it: {np.round(lam, 1)}")
+    assert np.max(np.abs(lam)) > 100.0  # the wheels carry the robot: large contact forces
+    dyn = CalcConstrainedDynamics(model.plant, model.context, model.U, rows.J, rows.Jdot_v)
+    obs = HandForceObserver(model, HandForceObserverConfig(enabled=True))
+    v = np.zeros(model.nv)
+    F0, _, state = obs.Update(HandForceObserverState(), dyn, v, tau, 0.0)
+    np.testing.assert_array_equal(F0, 0.0)  # the first tick starts the filters
+    F, tau_ext, state = obs.Update(state, dyn, v, tau, 0.001)
+    print(f"estimated {np.round(F, 6)} N, applied {F_HAND}")
+    assert np.linalg.norm(F - F_HAND) <= 1e-6 * np.linalg.norm(F_HAND)
+    np.testing.assert_allclose(tau_ext, hand_jacobian(model).T @ F, atol=1e-9)
+
+
+def test_the_estimate_is_bounded(model):
+    q = standing(model)
+    tau, _, rows = static_hold(model, q, FLAT, 10.0 * F_HAND)  # ~700 N
+    dyn = CalcConstrainedDynamics(model.plant, model.context, model.U, rows.J, rows.Jdot_v)
+    obs = HandForceObserver(model, HandForceObserverConfig(enabled=True, max_force=100.0))
+    _, _, state = obs.Update(HandForceObserverState(), dyn, np.zeros(model.nv), tau, 0.0)
+    F, _, _ = obs.Update(state, dyn, np.zeros(model.nv), tau, 0.001)
+    assert np.linalg.norm(F) == pytest.approx(100.0)
+    np.testing.assert_allclose(F / 100.0, F_HAND / np.linalg.norm(F_HAND), atol=1e-6)
+
+
+@pytest.mark.parametrize("bad, words", [
+    (dict(cutoff_hz=0.0), ["cutoff_hz", "0.0", "(0, 100]"]),
+    (dict(cutoff_hz=float("nan")), ["cutoff_hz", "nan"]),
+    (dict(max_force=-1.0), ["max_force", "> 0"]),
+])
+def test_bad_observer_config_is_a_clear_error(bad, words):
+    with pytest.raises(ValueError) as info:
+        HandForceObserverConfig(**bad).Validate()
+    for w in words:
+        assert w in str(info.value)
+
+
+@pytest.mark.parametrize("normals", [FLAT, KINK], ids=["flat", "front_wheel_on_16deg_ramp"])
+def test_with_the_force_in_the_model_the_com_gets_its_command_and_the_hand_yields(model, normals):
+    q = standing(model)
+    v = np.zeros(model.nv)
+    tau_hold, _, rows = static_hold(model, q, normals, F_HAND)
+    off = JointLimitGuardConfig(enabled=False)
+    plain = WholeBodyControl(model, apply_torque_limits=False, joint_limit_guard=off)
+    observing = WholeBodyControl(model, apply_torque_limits=False, joint_limit_guard=off,
+                                 hand_force_observer=HandForceObserverConfig(enabled=True))
+    # The observer's filters settled on the held state (b = 0 at rest).
+    dyn = CalcConstrainedDynamics(model.plant, model.context, model.U, rows.J, rows.Jdot_v)
+    memory = ControllerMemory(hand_force=HandForceObserverState(
+        t=0.0, v_f=v.copy(), h_f=dyn.g - model.U.T @ tau_hold), last_tau=tau_hold)
+    skill = kinesthetic()
+    r_obs = observing.Compute(q, v, normals, skill, 0.001, memory)
+    r_plain = plain.Compute(q, v, normals, skill, 0.001)
+    assert r_obs.status.valid and r_plain.status.valid
+    np.testing.assert_allclose(r_obs.status.hand_force, F_HAND, rtol=1e-6)
+    for r, name in ((r_obs, "observer"), (r_plain, "no observer")):
+        qdd = kkt_with_force(model, q, v, normals, r.tau, F_HAND)
+        com = r.jacobians[0] @ qdd + r.drifts[0]
+        hand = r.jacobians[1] @ qdd + r.drifts[1]
+        print(f"\n{name}: CoM acc {np.round(com, 4)} vs command {np.round(r.commands[0], 4)}; "
+              f"hand acc {np.round(hand, 3)} vs command {np.round(r.commands[1], 3)}")
+        if r is r_obs:
+            np.testing.assert_allclose(com, r.commands[0], atol=1e-6)
+            # The hand yields: its command plus what F alone does to it.
+            dqdd_F = r.dynamics.qdd_ext
+            np.testing.assert_allclose(hand, r.commands[1] + r.jacobians[1] @ dqdd_F,
+                                       rtol=1e-6, atol=1e-6)
+            assert np.linalg.norm(r.jacobians[1] @ dqdd_F) > 1.0
+        else:
+            assert np.linalg.norm(com - r.commands[0]) > 0.05
+
+
+def test_on_the_simulated_robot_a_push_on_the_hand_is_estimated(tmp_path):
+    push = [25.0, -10.0, 15.0]
+    scenario = apply_overrides(Scenario(), [
+        "duration=3.5", "state_source=estimator", "initial_skill=kinesthetic",
+        "upper_body_enabled=true", "base_enabled=true",
+        "initial_pose.joints_deg={right_j3: 90.0}",
+        "hand_force_observer.enabled=true",
+        f"disturbances.pushes=[{{body: hand, force: {push}, start_time: 1.0, duration: 1.5}}]"])
+    result = run(scenario=scenario, progress=False)
+    assert not result.metrics["fell"]
+    t = result.times
+    F = result.signals[[SIGNAL[f"hand_force_{a}"] for a in "xyz"]]
+
+    def mean(t0, t1):
+        k = (t >= t0) & (t <= t1)
+        return F[:, k].mean(axis=1), np.abs(F[:, k]).max(axis=1)
+
+    before, before_max = mean(0.5, 1.0)
+    during, _ = mean(2.0, 2.5)
+    after, after_max = mean(3.0, 3.5)
+    print(f"\nbefore the push max |F| {np.round(before_max, 2)}; during (2.0-2.5 s) mean "
+          f"{np.round(during, 2)} vs {push}; after (3.0-3.5 s) max {np.round(after_max, 2)}")
+    print(f"means before {np.round(before, 2)}, after {np.round(after, 2)}")
+    assert np.all(np.abs(before) < 2.0) and np.all(before_max < 10.0)
+    assert np.linalg.norm(during - push) <= 0.1 * np.linalg.norm(push) + 2.0
+    assert np.all(np.abs(after) < 2.0) and np.all(after_max < 10.0)
