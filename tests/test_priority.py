@@ -512,20 +512,24 @@ def test_bad_state_in_the_leaf_system_does_not_raise_in_the_simulator(model):
     np.testing.assert_array_equal(tau, expected)
 
 
-def test_compliant_base_yaw_compensation(model, control, states):
+@pytest.mark.parametrize("param, held_axes", [("yaw_compensation", [2]),
+                                               ("xy_compensation", [0, 1])])
+def test_compliant_base_compensation(model, control, states, param, held_axes):
     """A compliant base level (BaseTask compliant=True) does not cancel the levels
     above's feedback: under CoM > hand-base > base, its predicted accelerations differ
     from its command by what the hand's feedback does to the base. With
     yaw_compensation = 1 its yaw gets exactly its command (that reaction is cancelled
-    in yaw, by the wheels) while x and y stay as compliant as before; the levels above
-    are untouched (strict priority)."""
+    in yaw, by the wheels) while x and y stay as compliant as before; xy_compensation
+    = 1 the same for x and y with the yaw compliant; the levels above are untouched
+    (strict priority)."""
     from dreamer_drake.tasks import BaseTask
+    free_axes = [k for k in range(3) if k not in held_axes]
     checked = 0
     for q, v in states[:20]:
         out = {}
         for c in (0.0, 1.0):
             base = BaseTask(kp=0.0, kd=4.0)
-            base.SetParameter("yaw_compensation", c)
+            base.SetParameter(param, c)
             skill = Skill("kin", [Level([paper_skills.com_task()]),
                                   Level([HandBaseTask(kp=100.0, kd=20.0, goal=HAND_GOAL_2)]),
                                   Level([base])])
@@ -537,12 +541,13 @@ def test_compliant_base_yaw_compensation(model, control, states):
             continue
         (free, r0), (held, r1) = out[0.0], out[1.0]
         scale = max(np.linalg.norm(r1.commands[2]), ACC_FLOOR)
-        assert abs(held[2]) <= LINEAR_RTOL * scale, held  # yaw: its command
-        assert abs(free[2]) > 1e-3, free  # compliant: the hand's reaction turns the base
-        assert np.allclose(held[:2], free[:2], rtol=1e-6, atol=1e-9)  # x, y unchanged
+        assert np.all(np.abs(held[held_axes]) <= LINEAR_RTOL * scale), held  # its command
+        # compliant: the hand's reaction moves the base
+        assert np.max(np.abs(free[held_axes])) > 1e-3, free
+        assert np.allclose(held[free_axes], free[free_axes], rtol=1e-6, atol=1e-9)
         for k in (0, 1):
             assert rel(task_acc(r0, k), task_acc(r1, k)) <= PRIORITY_RTOL
         checked += 1
     assert checked >= 10
-    with pytest.raises(ValueError, match="yaw_compensation"):
-        BaseTask(kp=0.0, kd=1.0).SetParameter("yaw_compensation", 1.5)
+    with pytest.raises(ValueError, match=param):
+        BaseTask(kp=0.0, kd=1.0).SetParameter(param, 1.5)

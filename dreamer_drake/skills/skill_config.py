@@ -61,6 +61,8 @@ class TaskConfig:
     # base and base_follow_hand tasks: the fraction (0..1) of the levels above's
     # reaction on the base's yaw that the wheels cancel (x, y stay compliant).
     yaw_compensation: float = 0.0
+    # ... and of their reaction on its x and y (0: compliant to it; see BaseTask).
+    xy_compensation: float = 0.0
     # com task: its goal moved downhill by this times tan(slope) on a slope (m; 0: the
     # support centroid, the paper's goal).
     slope_offset: float = 0.0
@@ -142,10 +144,12 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             task.SetParameter("deadband", config.deadband)
             task.SetParameter("heading_kp", config.heading_kp)
             task.SetParameter("yaw_compensation", config.yaw_compensation)
+            task.SetParameter("xy_compensation", config.xy_compensation)
             return task
         if config.type == "base":
             task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
             task.SetParameter("yaw_compensation", config.yaw_compensation)
+            task.SetParameter("xy_compensation", config.xy_compensation)
             return task
         if config.type == "base_heading":
             return cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)

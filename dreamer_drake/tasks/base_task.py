@@ -18,7 +18,13 @@ class BaseTask(Task):
     # pulling the right hand, 0.22 m off the base's centre line, turns a fully
     # compliant base (up to 1 rad on the ramp, measured); with 1 the heading is stiff
     # to that reaction while x and y stay compliant.
-    extra_parameters = {"yaw_compensation": 0.0}
+    # xy_compensation (0..1, compliant tasks only): the same for x and y. With the
+    # person's force in the model (hand_force_observer.py) the hand's pull reaches the
+    # base through the model, and the levels above's feedback (the CoM and hand levels
+    # using the base's pitch where the wheels stand on two planes, at a ramp's foot)
+    # need not move it: measured, with 0 the base level's 1.8 m/s^2 up the ramp came
+    # out as 0.3 and the base stalled at the foot of the 16 deg ramp.
+    extra_parameters = {"yaw_compensation": 0.0, "xy_compensation": 0.0}
     # 1/kg, 1/(kg m^2): in the null space of the levels above the base's inverse
     # inertia is ~1e-2; weaker directions (the base against a world-fixed hand near
     # its reach) are inverted with a cap (see WholeBodyControl).
@@ -36,15 +42,16 @@ class BaseTask(Task):
         super().__init__(name, goal=goal, **kwargs)
 
     def SetParameter(self, key, value) -> None:
-        if key == "yaw_compensation" and not 0.0 <= float(value) <= 1.0:
-            raise ValueError(f"task '{self.name}': parameter yaw_compensation must be in "
+        if key in ("yaw_compensation", "xy_compensation") and not 0.0 <= float(value) <= 1.0:
+            raise ValueError(f"task '{self.name}': parameter {key} must be in "
                              f"[0, 1], got {value}")
         super().SetParameter(key, value)
 
     def CompensationMask(self) -> np.ndarray:
         if self.compensates_higher_levels:
             return np.ones(3)
-        return np.array([0.0, 0.0, self._params["yaw_compensation"]])
+        xy = self._params["xy_compensation"]
+        return np.array([xy, xy, self._params["yaw_compensation"]])
 
     def Kinematics(self, tick):
         m = tick.model
