@@ -3,6 +3,17 @@
 # down, three times. Paper timeline: upper body enabled at 8 s, base at 10 s, pull from
 # 15 s. Skill: CoM > hand relative to base > base following the hand > posture
 # (the base drives where the person displaces the hand; see BaseFollowHandTask).
+#
+# Our additions on this ramp (session 6), each measured on the full run with the
+# estimator: the person's force at the hand estimated and put into the controller's
+# model (hand_force_observer; without it the model put 400 N of adhesion on the front
+# wheel at the ramp's foot, where the plant had 340 N of compression, and the base
+# stalled there); the base level cancelling the levels above's reaction on it
+# (xy_compensation, yaw_compensation 1: with 0 its 1.8 m/s^2 up the ramp came out as
+# 0.3), holding its heading (heading_kp 16; 40 fell at the same time) and driving at up
+# to the paper's 0.35 m/s (0.5 before). With them the robot gets onto the ramp and
+# climbs 0.8 m up it, then falls as the person starts back down (README.md); without
+# them it fell at the ramp's foot on the first climb (19.1 s).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
@@ -27,13 +38,25 @@ disturbances:
     max_force: 180.0
     start_time: 14.0
     relative: true
-    # [t, dx, dy, dz] of the person's hand target from where the hand is at 14 s:
-    # up the ramp (0.35 + 0.9 cos 7 deg along x, rising 0.9 sin 16 deg), back, three times.
+    # [t, dx, dy, dz] of the person's hand target from where the hand is at 14 s (x =
+    # 0.83 m), up the ramp and back, three times. The target brings the base 0.9 m up
+    # the ramp (base x = 0.9 + 0.9 cos 16 deg = 1.765 m) with the hand at its rest point,
+    # which on the 16 deg ramp is only 0.04 m ahead of the base (0.33 m forward, 1.01 m
+    # up in the base's frame, pitched back 16 deg): dx = 1.765 + 0.04 - 0.83 = 0.975 m,
+    # rising 0.9 sin 16 deg. (Before session 6: 1.215 m, the flat ground's offset, which
+    # takes the front wheel past the ramp's top edge at x = 2.05 m.)
     waypoints:
       - [15.0, 0.0, 0.0, 0.0]
-      - [21.0, 1.215, 0.0, 0.25]
+      - [21.0, 0.975, 0.0, 0.25]
       - [27.0, 0.0, 0.0, 0.0]
-      - [33.0, 1.215, 0.0, 0.25]
+      - [33.0, 0.975, 0.0, 0.25]
       - [39.0, 0.0, 0.0, 0.0]
-      - [45.0, 1.215, 0.0, 0.25]
+      - [45.0, 0.975, 0.0, 0.25]
       - [51.0, 0.0, 0.0, 0.0]
+hand_force_observer:
+  enabled: true
+skill_parameters:
+  kinesthetic.base_follow_hand.xy_compensation: 1.0
+  kinesthetic.base_follow_hand.yaw_compensation: 1.0
+  kinesthetic.base_follow_hand.heading_kp: 16.0
+  kinesthetic.base_follow_hand.max_velocity: 0.35
