@@ -22,8 +22,14 @@ estimate was off by 30 N at the ramp's foot (measured). vdot is not measured: r 
 first-order filter of cutoff w, its acceleration part as A w (v - v_f), the derivative
 of the low-passed velocity v_f (no numerical differentiation), and b + g - U^T tau
 through the same filter; tau is the torque the controller sent at the previous tick.
-Whatever the model gets wrong (the simulated rollers' inertia, contact compliance)
-appears as a force at the hand too: measured figures in README.md.
+Whatever the model gets wrong appears as a force at the hand too. Standing, it is
+within 0.3 N on average (peaks of 6.6 N from the sensors' noise); a 31 N push on the
+hand comes out 0.3 N off (tests/test_hand_force_observer.py). A joint against its hard
+stop is the known limitation: the stop's torque is on its row and not in the model.
+Measured on the 16 deg climb, with the hip, the elbow and two wrist joints at their
+stops on the ramp, the estimate was 50-250 N off (mostly upwards). Leaving those rows
+out (5 rows left) made the estimate ill-conditioned (100-250 N off sideways) and the
+climb fell at the ramp's foot (21.5 s instead of 22.9 s): so all 9 rows are used.
 
 Tasks on the hand (the hand-base and hand-position tasks) yield to the estimate (their
 level does not cancel its effect: the person still displaces the hand against the
