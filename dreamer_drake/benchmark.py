@@ -11,6 +11,7 @@ import numpy as np
 
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
+from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.controller.paper_skills import (
     NOMINAL_HAND_BASE, base_damping_task, com_task, nominal_posture, posture_task)
 from dreamer_drake.model import ControlModel
@@ -52,15 +53,28 @@ def _states_in_range(model, n, seed=0):
 def _joint_limit_level_figures(model, ticks):
     """Tick time with the joint-limit level off and on, on the same states in range."""
     states = _states_in_range(model, 50)
-    off = WholeBodyControl(model)
-    on = WholeBodyControl(model, joint_limits=JointLimitLevelConfig(enabled=True))
-    us_off, _ = _time_ticks(off, paper_skill(), states, ticks)
-    us_on, _ = _time_ticks(on, paper_skill(), states, ticks)
+    result, on = _off_on_figures(model, states, ticks,
+                                 joint_limits=JointLimitLevelConfig(enabled=True))
     passes = [on.Compute(q, v, FLAT, paper_skill(), 0.0).status.passes for q, v in states]
+    result.update(states_saturated_fraction=float(np.mean(np.array(passes) > 1)),
+                  passes_mean=float(np.mean(passes)))
+    return result
+
+
+def _hand_force_observer_figures(model, ticks):
+    """Tick time with the hand force observer off and on (paper skill, nominal states)."""
+    return _off_on_figures(model, _states(model, 50), ticks,
+                           hand_force_observer=HandForceObserverConfig(enabled=True))[0]
+
+
+def _off_on_figures(model, states, ticks, **option):
+    """(figures, controller with the option on): the paper skill's tick time on the
+    same states without and with one WholeBodyControl option."""
+    on = WholeBodyControl(model, **option)
+    us_off, _ = _time_ticks(WholeBodyControl(model), paper_skill(), states, ticks)
+    us_on, _ = _time_ticks(on, paper_skill(), states, ticks)
     return {"median_us_off": float(np.median(us_off)), "median_us_on": float(np.median(us_on)),
-            "p99_us_on": float(np.percentile(us_on, 99)),
-            "states_saturated_fraction": float(np.mean(np.array(passes) > 1)),
-            "passes_mean": float(np.mean(passes))}
+            "p99_us_on": float(np.percentile(us_on, 99))}, on
 
 
 def _time_ticks(control, skill, states, ticks):
@@ -205,6 +219,7 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
                               str(model26.nv): {"median_us": float(np.median(us26)),
                                                 "p99_us": float(np.percentile(us26, 99))}}
     result["joint_limit_level"] = _joint_limit_level_figures(model, max(200, ticks // 4))
+    result["hand_force_observer"] = _hand_force_observer_figures(model, max(200, ticks // 4))
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
     try:
@@ -254,6 +269,10 @@ def _print(r):
               f"{100 * jl['states_saturated_fraction']:.0f} % of the states saturate a joint, "
               f"{jl['passes_mean']:.2f} passes on average): median {jl['median_us_off']:.0f} us "
               f"off, {jl['median_us_on']:.0f} us on (p99 {jl['p99_us_on']:.0f})")
+    ho = r.get("hand_force_observer")
+    if ho:
+        print(f"hand force observer (paper skill): median {ho['median_us_off']:.0f} us off, "
+              f"{ho['median_us_on']:.0f} us on (p99 {ho['p99_us_on']:.0f})")
     for n, rtf in r["plant_realtime_factor_by_roller_count"].items():
         print(f"simulated plant, {n} rollers per wheel, zero torques: real-time x{rtf:.2f}")
     for name, row in r.get("scenario_realtime_factor", {}).items():
