@@ -1,5 +1,6 @@
 """Meshcat overlay of a running scenario: the CoM and its goal (the support centroid)
-projected on the ground, the support triangle, the hand goal and the hand's trail."""
+projected on the ground, the support triangle, the hand goal and the hand's trail, and
+the controller's estimate of the force on the hand (hand_force_observer.py, when on)."""
 
 import numpy as np
 from pydrake.geometry import Cylinder, Rgba, Sphere
@@ -10,6 +11,9 @@ from dreamer_drake.scenario.metrics_probe import SIGNAL
 
 
 class MeshcatOverlay(LeafSystem):
+    # The estimated hand force is drawn from the hand at this length per newton (m/N).
+    FORCE_SCALE = 0.005
+
     def __init__(self, meshcat, model, period=0.05):
         super().__init__()
         self._meshcat = meshcat
@@ -32,7 +36,12 @@ class MeshcatOverlay(LeafSystem):
         goal = y[[S["hand_goal_x"], S["hand_goal_y"], S["hand_goal_z"]]]
         if np.all(np.isfinite(goal)):
             self._meshcat.SetTransform("overlay/hand_goal", RigidTransform(goal))
-        self._trail.append(y[[S["hand_x"], S["hand_y"], S["hand_z"]]])
+        hand = y[[S["hand_x"], S["hand_y"], S["hand_z"]]]
+        force = y[[S["hand_force_x"], S["hand_force_y"], S["hand_force_z"]]]
+        if np.all(np.isfinite(force)) and np.all(np.isfinite(hand)):
+            pts = np.array([hand, hand + self.FORCE_SCALE * force]).T
+            self._meshcat.SetLine("overlay/hand_force", pts, 4.0, Rgba(0.8, 0.1, 0.8, 1))
+        self._trail.append(hand)
         self._trail = self._trail[-200:]
         if len(self._trail) > 1:
             pts = np.array(self._trail).T
