@@ -1,13 +1,13 @@
 """External force at the hand, estimated from the model's dynamics (our addition).
 
-Why: in kinesthetic guidance a person pulls the hand with up to ~150 N, about 1 m
-above the wheels. The paper's controller does not know that force, so its constrained
+Why: in kinesthetic guidance a person pulls the hand (the scenarios' person with up to
+180 N), about 1 m above the wheels. The paper's controller does not know that force, so its constrained
 dynamics predict the wrong contact forces and accelerations: measured on the 16 deg
 climb with the front wheel on the ramp and the rear ones on the flat, the model put
 +400 N (adhesion) on the front wheel where the plant had 340 N of compression, and
 the levels then pushed the base with the hip instead of the wheels; the base stalled
-at the ramp's foot. With the force in the model its contact forces are all
-compressive and its base acceleration is what the plant does.
+at the ramp's foot. With the (true) force in the model its contact forces were all
+compressive and its base acceleration within 0.6 m/s^2 of the plant's.
 
 The estimate. With the contact forces unknown, the dynamics
     A vdot + b + g - U^T tau = -J_c^T lambda + J_h^T F
@@ -18,11 +18,12 @@ wheels' contact forces act on the base and wheel rows only),
 and F is their least-squares solution (9 rows, 3 unknowns). The base and wheel rows are
 left out also because the model is least exact there (the simulated rollers, the
 contacts' compliance): with the constraints' null space N_c^T as S instead, the
-estimate was off by 30 N at the ramp's foot (measured). vdot is not measured: r is low-passed with a
-first-order filter of cutoff w, its acceleration part as A w (v - v_f), the derivative
-of the low-passed velocity v_f (no numerical differentiation), and b + g - U^T tau
-through the same filter; tau is the torque the controller sent at the previous tick.
-Whatever the model gets wrong appears as a force at the hand too. Standing, it is
+estimate was 20-35 N off near the ramp's foot (measured; 2-8 N with S).
+
+vdot is not measured: r is low-passed with a first-order filter of cutoff w, its
+acceleration part as A w (v - v_f), the derivative of the low-passed velocity v_f (no
+numerical differentiation), and b + g - U^T tau through the same filter; tau is the
+torque the controller sent at the previous tick. Whatever the model gets wrong appears as a force at the hand too. Standing, it is
 within 0.3 N on average (peaks of 6.6 N from the sensors' noise); a 31 N push on the
 hand comes out 0.3 N off (tests/test_hand_force_observer.py). A joint against its hard
 stop is the known limitation: the stop's torque is on its row and not in the model.
