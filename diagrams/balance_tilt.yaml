@@ -5,17 +5,20 @@
 # backward with the best posture, but holding still with friction 0.8 limits the
 # forward tilt to 14.1 deg with the best posture and 10.6 deg (forward) / 10.2 deg
 # (backward) in the nominal posture the controller keeps (the CoM shift unloads the
-# two driving wheels). At +-12 deg the wheels slipped and the robot fell in both runs;
-# we run +-9 deg, under the nominal posture's limits with margin for the dynamics.
+# two driving wheels). The amplitude is the largest this skill balances (session 6,
+# estimator, 1 deg steps): +-10 and +-11 deg no fall (+-11 for 40 s too), +-12 deg a
+# fall at 14.0 s (the wheels slip); without the CoM task (balance_tilt_no_com.yaml)
+# the robot falls at +-10 (16.5 s) and +-11 deg (9.6 s). Until session 6 the scenarios
+# ran +-9 deg (README.md has both).
 # Skill: CoM > base (compliant damping: its position estimate drifts on the moving
 # platform, so it does not servo a position) > posture.
 name: balance_tilt
-description: balance skill on a platform tilting +-9 deg
+description: balance skill on a platform tilting +-11 deg
 duration: 20.0
 state_source: estimator
 terrain:
   kind: tilt
-  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 9.0, period_s: 8.0, start_s: 2.0}
+  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 11.0, period_s: 8.0, start_s: 2.0}
 initial_skill: tilt_balance
 upper_body_enabled: true
 base_enabled: true

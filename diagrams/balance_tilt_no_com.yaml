@@ -5,8 +5,10 @@
 # backward with the best posture, but holding still with friction 0.8 limits the
 # forward tilt to 14.1 deg with the best posture and 10.6 deg (forward) / 10.2 deg
 # (backward) in the nominal posture the controller keeps (the CoM shift unloads the
-# two driving wheels). At +-12 deg the wheels slipped and the robot fell in both runs;
-# we run +-9 deg, under the nominal posture's limits with margin for the dynamics.
+# two driving wheels). The amplitude of balance_tilt.yaml, the largest the balance skill
+# balances (+-11 deg): without the CoM task the robot falls there (9.6 s, estimator,
+# session 6; at +-9 deg, the scenarios' amplitude until session 6, it stands and its
+# CoM swings 12.3 cm).
 # Skill: base (compliant damping) > posture: the CoM task removed.
 name: balance_tilt_no_com
 description: no balance task (posture only) on the same platform
@@ -14,7 +16,7 @@ duration: 20.0
 state_source: estimator
 terrain:
   kind: tilt
-  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 9.0, period_s: 8.0, start_s: 2.0}
+  tilt: {axis_yaw_deg: 90.0, amplitude_deg: 11.0, period_s: 8.0, start_s: 2.0}
 initial_skill: tilt_balance
 upper_body_enabled: true
 base_enabled: true
