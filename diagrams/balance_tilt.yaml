@@ -29,7 +29,7 @@ skills:
       - [{type: base, kp: 0.0, kd: 1.0}]
       - [{type: posture, kp: 30.0, kd: 11.0}]
 # The joint-limit guard on (off by default): on the tilting platform the CoM task
-# leans the torso into its stops; without the guard the robot fell at 15.0 s
-# (estimator, measured), with it no fall.
+# leans the torso into its stops; without the guard the robot fell at 29.1 s of a 40 s
+# run (estimator, measured, session 6; 8.57 cm in the first 20 s), with it no fall.
 joint_limit_guard:
   enabled: true
