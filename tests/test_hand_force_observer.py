@@ -23,7 +23,6 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.multibody.tree import JacobianWrtVariable
 
 from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.controller import WholeBodyControl
@@ -49,12 +48,6 @@ def model():
     return ControlModel()
 
 
-def hand_jacobian(model):
-    return model.plant.CalcJacobianTranslationalVelocity(
-        model.context, JacobianWrtVariable.kV, model.hand_frame, np.zeros(3),
-        model.world_frame, model.world_frame)
-
-
 def static_hold(model, q, normals, F):
     """(tau, lambda, rows) holding the robot still at q (v = 0) with F on the hand:
     U^T tau - J_c^T lambda = g - J_h^T F, from Drake's gravity (the paper's sign
@@ -63,8 +56,8 @@ def static_hold(model, q, normals, F):
     rows = MakeDreamerConstraints(model).Calc(model.context, normals)
     g = -model.plant.CalcGravityGeneralizedForces(model.context)
     K = np.hstack([model.U.T, -rows.J.T])
-    sol, *_ = np.linalg.lstsq(K, g - hand_jacobian(model).T @ F, rcond=None)
-    assert np.linalg.norm(K @ sol - (g - hand_jacobian(model).T @ F)) < 1e-9
+    sol, *_ = np.linalg.lstsq(K, g - model.HandJacobian().T @ F, rcond=None)
+    assert np.linalg.norm(K @ sol - (g - model.HandJacobian().T @ F)) < 1e-9
     return sol[:model.U.shape[0]], sol[model.U.shape[0]:], rows
 
 
@@ -75,7 +68,7 @@ def kkt_with_force(model, q, v, normals, tau, F):
     plant, ctx = model.plant, model.context
     A = plant.CalcMassMatrix(ctx)
     rhs = (model.U.T @ tau - plant.CalcBiasTerm(ctx) + plant.CalcGravityGeneralizedForces(ctx)
-           + hand_jacobian(model).T @ F)
+           + model.HandJacobian().T @ F)
     m = rows.J.shape[0]
     Kkt = np.block([[A, rows.J.T], [rows.J, np.zeros((m, m))]])
     return np.linalg.solve(Kkt, np.concatenate([rhs, -rows.Jdot_v]))[:model.nv]
@@ -99,7 +92,7 @@ def test_a_static_force_on_the_hand_is_recovered_exactly(model, normals):
     F, tau_ext, state = obs.Update(state, dyn, v, tau, 0.001)
     print(f"estimated {np.round(F, 6)} N, applied {F_HAND}")
     assert np.linalg.norm(F - F_HAND) <= 1e-6 * np.linalg.norm(F_HAND)
-    np.testing.assert_allclose(tau_ext, hand_jacobian(model).T @ F, atol=1e-9)
+    np.testing.assert_allclose(tau_ext, model.HandJacobian().T @ F, atol=1e-9)
 
 
 def test_the_estimate_is_bounded(model):

@@ -41,8 +41,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.multibody.tree import JacobianWrtVariable
-
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS, WIRE
 
 
@@ -93,14 +91,6 @@ class HandForceObserver:
     def enabled(self) -> bool:
         return self.config.enabled
 
-    def HandJacobian(self) -> np.ndarray:
-        """J_h (3, nv): the hand point's translational velocity in world, at the
-        model's current state."""
-        m = self.model
-        return m.plant.CalcJacobianTranslationalVelocity(
-            m.context, JacobianWrtVariable.kV, m.hand_frame, np.zeros(3), m.world_frame,
-            m.world_frame)
-
     def Update(self, state: HandForceObserverState, dyn, v, tau_prev, t):
         """(F, tau_ext, new state): the force estimate (world, N) for the model's
         current state, its velocity v and the previous tick's torque, and its
@@ -119,7 +109,7 @@ class HandForceObserver:
         new.h_f = state.h_f + alpha * (h - state.h_f)
         r = dyn.A @ (w * (v - new.v_f)) + new.h_f
         P = self.S
-        J_h = self.HandJacobian()
+        J_h = self.model.HandJacobian()
         U, s, Vt = np.linalg.svd(P @ J_h.T, full_matrices=False)
         if not s[-1] >= self.MIN_SINGULAR_VALUE:
             return np.zeros(3), np.zeros_like(v), new

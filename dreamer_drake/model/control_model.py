@@ -7,6 +7,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
 
 from dreamer_drake.model.paths import dreamer_urdf_path
 from dreamer_drake.model.robot_indices import (
@@ -47,6 +48,13 @@ class ControlModel:
     @property
     def nv(self) -> int:
         return self.plant.num_velocities()
+
+    def HandJacobian(self, context=None) -> np.ndarray:
+        """J_h (3, nv): the hand point's (the `hand` frame's origin) translational
+        velocity in world, J_h v, at the state in `context` (default: the model's)."""
+        return self.plant.CalcJacobianTranslationalVelocity(
+            context or self.context, JacobianWrtVariable.kV, self.hand_frame, np.zeros(3),
+            self.world_frame, self.world_frame)
 
     def SetState(self, q: np.ndarray, v: np.ndarray, context=None) -> None:
         context = context or self.context

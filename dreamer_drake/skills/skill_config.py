@@ -103,6 +103,16 @@ def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
         times, knots, np.zeros(3), np.zeros(3))
 
 
+# The TaskConfig fields that are run-time parameters of a task type.
+TASK_PARAMETERS = {
+    "base_follow_hand": ("deadband", "heading_kp", "yaw_compensation", "xy_compensation"),
+    "base": ("yaw_compensation", "xy_compensation"),
+    "com": ("slope_offset",),
+}
+# Task types with a default goal (the others need `goal` or `path`).
+DEFAULT_GOAL_TYPES = ("com", "base", "base_heading")
+
+
 def make_task(config: TaskConfig, where: str, built: dict | None = None):
     """One task; `built` holds the tasks of the levels above by name."""
     if config.type not in TASK_TYPES:
@@ -141,25 +151,15 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             if goal is not None:
                 kwargs["goal"] = goal
             task = cls(name, hand_task=hand, **kwargs)
-            task.SetParameter("deadband", config.deadband)
-            task.SetParameter("heading_kp", config.heading_kp)
-            task.SetParameter("yaw_compensation", config.yaw_compensation)
-            task.SetParameter("xy_compensation", config.xy_compensation)
-            return task
-        if config.type == "base":
-            task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
-            task.SetParameter("yaw_compensation", config.yaw_compensation)
-            task.SetParameter("xy_compensation", config.xy_compensation)
-            return task
-        if config.type == "base_heading":
-            return cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
-        if config.type == "com":
-            task = cls(name, **kwargs) if goal is None else cls(name, goal=goal, **kwargs)
-            task.SetParameter("slope_offset", config.slope_offset)
-            return task
-        if goal is None:
+        elif goal is not None:
+            task = cls(name, goal=goal, **kwargs)
+        elif config.type in DEFAULT_GOAL_TYPES:
+            task = cls(name, **kwargs)
+        else:
             raise ValueError(f"task type '{config.type}' needs a goal or a path")
-        return cls(name, goal=goal, **kwargs)
+        for key in TASK_PARAMETERS.get(config.type, ()):
+            task.SetParameter(key, getattr(config, key))
+        return task
     except (ValueError, KeyError) as e:
         raise ValueError(f"{where}: {e}") from None
 

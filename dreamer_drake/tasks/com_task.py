@@ -53,7 +53,6 @@ class ComTask(Task):
             bias = bias - sum(w.bias_centre[:2] for w in wheels) / 3.0
         return TaskKinematics(p, J @ tick.v, J, bias)
 
-
     def SlopeOffset(self, tick) -> np.ndarray:
         """The goal's shift downhill on a slope, c tan(slope) (world x, y)."""
         c = self._params["slope_offset"]

@@ -30,7 +30,7 @@ class HandBaseTask(Task):
         p_H = plant.CalcPointsPositions(ctx, H, np.zeros(3), W).reshape(3)
         dp = p_H - X_WB.translation()
         kV = JacobianWrtVariable.kV
-        J_H = plant.CalcJacobianTranslationalVelocity(ctx, kV, H, np.zeros(3), W, W)
+        J_H = m.HandJacobian(ctx)
         J_B = plant.CalcJacobianSpatialVelocity(ctx, kV, B, np.zeros(3), W, W)  # [ω; v]
         J_w, J_v = J_B[:3], J_B[3:]
         a_H = plant.CalcBiasTranslationalAcceleration(ctx, kV, H, np.zeros(3), W, W).reshape(3)

@@ -18,8 +18,7 @@ class HandPositionTask(Task):
         plant, ctx, W = tick.model.plant, tick.context, tick.model.world_frame
         H = tick.model.hand_frame
         p = plant.CalcPointsPositions(ctx, H, np.zeros(3), W).reshape(3)
-        J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, H,
-                                                    np.zeros(3), W, W)
+        J = tick.model.HandJacobian(ctx)
         bias = plant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, H,
                                                        np.zeros(3), W, W).reshape(3)
         return TaskKinematics(p, J @ tick.v, J, bias)
