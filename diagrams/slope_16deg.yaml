@@ -55,6 +55,18 @@ disturbances:
       - [51.0, 0.0, 0.0, 0.0]
 hand_force_observer:
   enabled: true
+  # Session 7: without its hard-stop handling (stop_margin 0), the observer's plain
+  # estimate. On this ramp the hip and the elbow press into their stops, and the plain
+  # estimate reads the stops' torques as a force of the person: 240 N up and 120 N back
+  # where the person pulls 70 N forward and down. With the stop handling (the default,
+  # stop_margin 0.02) the estimate follows the person within about 10 N (measured on
+  # this run), and the robot stalls with its front wheel at the ramp's foot: no climb
+  # (0.008 m), a fall at 29.1 s as the person brings it back (README.md). With the plain
+  # estimate it gets over the kink and climbs 0.79 m. So the climb relies on the
+  # estimate's error, and the kink is the open problem: the base level drives the base
+  # through the hip (where the wheels stand on two planes, base pitch and travel are
+  # coupled) with the hip at its stop and its torque limit, and the wheels push little.
+  stop_margin: 0.0
 skill_parameters:
   kinesthetic.base_follow_hand.xy_compensation: 1.0
   kinesthetic.base_follow_hand.yaw_compensation: 1.0

@@ -32,6 +32,7 @@ from dreamer_drake.dynamics import CalcConstrainedDynamics
 from dreamer_drake.dynamics.hand_force_observer import (
     HandForceObserver, HandForceObserverConfig, HandForceObserverState)
 from dreamer_drake.model import ControlModel
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.scenario.metrics_probe import SIGNAL
 from dreamer_drake.scenario.run import run
 from dreamer_drake.scenario.scenario import Scenario, apply_overrides
@@ -87,12 +88,59 @@ def test_a_static_force_on_the_hand_is_recovered_exactly(model, normals):
     dyn = CalcConstrainedDynamics(model.plant, model.context, model.U, rows.J, rows.Jdot_v)
     obs = HandForceObserver(model, HandForceObserverConfig(enabled=True))
     v = np.zeros(model.nv)
-    F0, _, state = obs.Update(HandForceObserverState(), dyn, v, tau, 0.0)
-    np.testing.assert_array_equal(F0, 0.0)  # the first tick starts the filters
-    F, tau_ext, state = obs.Update(state, dyn, v, tau, 0.001)
+    first, state = obs.Update(HandForceObserverState(), dyn, q, v, tau, 0.0)
+    np.testing.assert_array_equal(first.F, 0.0)  # the first tick starts the filters
+    est, state = obs.Update(state, dyn, q, v, tau, 0.001)
+    F, tau_ext = est.F, est.tau_hand
     print(f"estimated {np.round(F, 6)} N, applied {F_HAND}")
     assert np.linalg.norm(F - F_HAND) <= 1e-6 * np.linalg.norm(F_HAND)
     np.testing.assert_allclose(tau_ext, model.HandJacobian().T @ F, atol=1e-9)
+
+
+@pytest.mark.parametrize("joint, at", [("right_j3", "upper"), ("right_j3", "lower"),
+                                       ("hip_pitch", "upper")])
+def test_a_joint_against_its_hard_stop_does_not_bias_the_estimate(model, joint, at):
+    """A joint at a position limit, held there by its stop: the stop's torque s (pushing
+    away from the limit) is on the joint's row and not in the motors' torque. The
+    observer recovers F and s exactly; without the stop handling (stop_margin 0) F is
+    off. A residual of the sign a stop cannot give (the stop would have to pull) is not
+    absorbed: that estimate equals the one without the stop handling."""
+    ix = model.indices
+    names = ["hip_pitch", "thorax_pitch"] if joint == "hip_pitch" else [joint]
+    limit = getattr(ix.joints[names[0]], at)
+    q = standing(model)
+    for n in names:
+        q[ix.joints[n].q] = limit
+    tau, _, rows = static_hold(model, q, FLAT, F_HAND)
+    dyn = CalcConstrainedDynamics(model.plant, model.context, model.U, rows.J, rows.Jdot_v)
+    sign = 1.0 if at == "lower" else -1.0  # the stop's push
+    k = list(ACTUATED_JOINTS).index(joint)
+
+    def estimate(stop_torque, **config):
+        # The motor sends what the stop does not give: tau_k - s.
+        sent = tau.copy()
+        sent[k] -= stop_torque
+        obs = HandForceObserver(model, HandForceObserverConfig(enabled=True, **config))
+        v = np.zeros(model.nv)
+        _, state = obs.Update(HandForceObserverState(), dyn, q, v, sent, 0.0)
+        est, _ = obs.Update(state, dyn, q, v, sent, 0.001)
+        return est
+
+    s = 30.0 * sign  # N m (the elbow logged up to 30, the hip up to 300 on the 16 deg ramp)
+    est = estimate(s)
+    plain = estimate(s, stop_margin=0.0)
+    wrong = estimate(-s)
+    wrong_plain = estimate(-s, stop_margin=0.0)
+    v_joint = ix.joints[joint].v
+    print(f"\n{joint} at its {at} limit, stop torque {s} N m: estimated F {np.round(est.F, 6)} "
+          f"(applied {F_HAND}), stop {est.tau_stops[v_joint]:.6f} N m; without the stop "
+          f"handling {np.round(plain.F, 2)}; a pulling 'stop' {np.round(wrong.F, 2)}")
+    assert np.linalg.norm(est.F - F_HAND) <= 1e-6 * np.linalg.norm(F_HAND)
+    assert est.tau_stops[v_joint] == pytest.approx(s, abs=1e-6)
+    assert np.count_nonzero(est.tau_stops) == 1
+    assert np.linalg.norm(plain.F - F_HAND) > 10.0
+    np.testing.assert_allclose(wrong.F, wrong_plain.F, atol=1e-6)
+    np.testing.assert_array_equal(wrong.tau_stops, 0.0)
 
 
 def test_the_estimate_is_bounded(model):
@@ -100,8 +148,8 @@ def test_the_estimate_is_bounded(model):
     tau, _, rows = static_hold(model, q, FLAT, 10.0 * F_HAND)  # ~700 N
     dyn = CalcConstrainedDynamics(model.plant, model.context, model.U, rows.J, rows.Jdot_v)
     obs = HandForceObserver(model, HandForceObserverConfig(enabled=True, max_force=100.0))
-    _, _, state = obs.Update(HandForceObserverState(), dyn, np.zeros(model.nv), tau, 0.0)
-    F, _, _ = obs.Update(state, dyn, np.zeros(model.nv), tau, 0.001)
+    _, state = obs.Update(HandForceObserverState(), dyn, q, np.zeros(model.nv), tau, 0.0)
+    F = obs.Update(state, dyn, q, np.zeros(model.nv), tau, 0.001)[0].F
     assert np.linalg.norm(F) == pytest.approx(100.0)
     np.testing.assert_allclose(F / 100.0, F_HAND / np.linalg.norm(F_HAND), atol=1e-6)
 
@@ -110,6 +158,8 @@ def test_the_estimate_is_bounded(model):
     (dict(cutoff_hz=0.0), ["cutoff_hz", "0.0", "(0, 100]"]),
     (dict(cutoff_hz=float("nan")), ["cutoff_hz", "nan"]),
     (dict(max_force=-1.0), ["max_force", "> 0"]),
+    (dict(stop_margin=-0.1), ["stop_margin", "-0.1", "[0, 0.5]"]),
+    (dict(max_stop_torque=0.0), ["max_stop_torque", "> 0"]),
 ])
 def test_bad_observer_config_is_a_clear_error(bad, words):
     with pytest.raises(ValueError) as info:

@@ -229,9 +229,14 @@ class WholeBodyControl:
         hand_force = None
         if self.hand_force.enabled:
             tau_prev = memory.last_tau if memory.last_tau is not None else np.zeros(self._nu)
-            hand_force, tau_ext, memory.hand_force = self.hand_force.Update(
-                memory.hand_force, dyn, v, tau_prev, t)
-            dyn = dyn.WithExternalForce(tau_ext)
+            estimate, memory.hand_force = self.hand_force.Update(
+                memory.hand_force, dyn, q, v, tau_prev, t)
+            hand_force = estimate.F
+            if self.hand_force.config.stop_torques_in_model:
+                # Known to every level (the hand tasks' drift too): applied first, so
+                # the drift the hand tasks leave out is the hand force's only.
+                dyn = dyn.WithExternalForce(estimate.tau_stops)
+            dyn = dyn.WithExternalForce(estimate.tau_hand)
         tick = TickData(m, m.context, t, v, rows.kinematics)
         result = self._Hierarchy(tick, dyn, skill, memory, None)
         if self.joint_limit_level.enabled:
