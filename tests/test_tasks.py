@@ -516,3 +516,52 @@ def test_com_slope_offset_moves_the_goal_downhill(model, cset):
     np.testing.assert_allclose(errors[0.14, "flat"][0], errors[0.0, "flat"][0], atol=1e-12)
     shift = errors[0.14, "ramp"][0] - errors[0.0, "ramp"][0]
     np.testing.assert_allclose(shift, [-0.14 * math.tan(a), 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("F", [(70.0, 0.0, 0.0), (60.0, -25.0, 30.0), (-40.0, 15.0, -50.0)])
+def test_com_external_force_offset_puts_the_centre_of_pressure_on_the_goal(model, F):
+    """ComTask external_force_offset 1: the goal shift for a force F on the hand is the
+    CoM displacement that keeps the centre of pressure where the goal is. Checked
+    against an independent static solve of the multibody model (Drake's gravity, the
+    constraint rows, J_h^T F; tests/test_hand_force_observer.static_hold): its three
+    wheel normal forces' CoP relative to the centroid equals m g / (m g - F_z) times
+    the CoM's offset minus the shift; so a CoM at centroid + shift stands with its CoP
+    on the centroid. Also: the shift is linear in the fraction k, zero at k = 0, capped
+    at MAX_FORCE_OFFSET, and k outside [0, 1] is refused."""
+    from dreamer_drake.tasks import ComTask
+    from test_hand_force_observer import static_hold
+    F = np.array(F)
+    q = model.DefaultPositions(joints={"right_j3": math.pi / 2, "right_j0": 0.4})
+    tau, lam, rows = static_hold(model, q, FLAT, F)
+    normals = -lam[4:7]  # wire, 3 rolling, 3 normal rows; compressive < 0
+    assert np.all(normals > 0)
+    contacts = [rows.kinematics.wheel(i).contact for i in range(3)]
+    O = sum(contacts) / 3.0
+    cop = sum(n * c for n, c in zip(normals, contacts)) / normals.sum()
+    plant, ctx = model.plant, model.context
+    mg = 9.81 * plant.CalcTotalMass(ctx, [model.model_instance])
+    c = plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+    task = ComTask(kp=25.0, kd=10.0)
+    assert task.Parameters()["external_force_offset"] == 0.0
+    tick = TickData(model, ctx, 0.0, np.zeros(model.nv), rows.kinematics, F)
+    np.testing.assert_array_equal(task.ForceOffset(tick, np.zeros(2)), 0.0)
+    task.SetParameter("external_force_offset", 1.0)
+    shift = task.ForceOffset(tick, np.zeros(2))
+    print(f"\nF {F}: CoP - O {np.round((cop - O)[:2], 4)}, CoM - O {np.round((c - O)[:2], 4)}, "
+          f"shift {np.round(shift, 4)}")
+    assert np.linalg.norm(shift) > 0.03  # the test can tell
+    np.testing.assert_allclose((cop - O)[:2], mg / (mg - F[2]) * ((c - O)[:2] - shift),
+                               atol=1e-6)
+    task.SetParameter("external_force_offset", 0.5)
+    np.testing.assert_allclose(task.ForceOffset(tick, np.zeros(2)), 0.5 * shift, atol=1e-12)
+    big = TickData(model, ctx, 0.0, np.zeros(model.nv), rows.kinematics,
+                   F * [20.0, 20.0, 1.0])
+    task.SetParameter("external_force_offset", 1.0)
+    assert np.linalg.norm(task.ForceOffset(big, np.zeros(2))) == pytest.approx(
+        ComTask.MAX_FORCE_OFFSET)
+    # A person carrying most of the robot's weight: no balance to shift.
+    lift = TickData(model, ctx, 0.0, np.zeros(model.nv), rows.kinematics,
+                    np.array([F[0], F[1], 0.9 * mg]))
+    np.testing.assert_array_equal(task.ForceOffset(lift, np.zeros(2)), 0.0)
+    with pytest.raises(ValueError, match="external_force_offset"):
+        task.SetParameter("external_force_offset", 1.5)

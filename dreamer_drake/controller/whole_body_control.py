@@ -237,7 +237,8 @@ class WholeBodyControl:
                 # the drift the hand tasks leave out is the hand force's only.
                 dyn = dyn.WithExternalForce(estimate.tau_stops)
             dyn = dyn.WithExternalForce(estimate.tau_hand)
-        tick = TickData(m, m.context, t, v, rows.kinematics)
+        tick = TickData(m, m.context, t, v, rows.kinematics,
+                        np.zeros(3) if hand_force is None else hand_force)
         result = self._Hierarchy(tick, dyn, skill, memory, None)
         if self.joint_limit_level.enabled:
             result = self._SaturateJointLimits(q, v, tick, dyn, skill, memory, result)

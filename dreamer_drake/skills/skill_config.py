@@ -66,6 +66,9 @@ class TaskConfig:
     # com task: its goal moved downhill by this times tan(slope) on a slope (m; 0: the
     # support centroid, the paper's goal).
     slope_offset: float = 0.0
+    # com task: the fraction (0..1) of the estimated hand force's moment the goal
+    # makes up for (the CoP, not the CoM, at the goal; needs hand_force_observer).
+    external_force_offset: float = 0.0
 
 
 @dataclass
@@ -107,7 +110,7 @@ def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
 TASK_PARAMETERS = {
     "base_follow_hand": ("deadband", "heading_kp", "yaw_compensation", "xy_compensation"),
     "base": ("yaw_compensation", "xy_compensation"),
-    "com": ("slope_offset",),
+    "com": ("slope_offset", "external_force_offset"),
 }
 # Task types with a default goal (the others need `goal` or `path`).
 DEFAULT_GOAL_TYPES = ("com", "base", "base_heading")

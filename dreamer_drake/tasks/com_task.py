@@ -19,6 +19,19 @@ upper body can reach with the hand held in the base frame (1.4 cm short of it at
 chasing it leans the torso into the hip's stop and folds the arm into its stops; a
 goal c tan(slope) downhill keeps the posture inside the joint range and the support
 margin large (at 16 deg with c = 0.14 m: 4.1 cm of the 12 cm to the rear edge).
+
+external_force_offset k (0..1, run-time parameter, 0 = off, the paper's goal; our
+addition): with an estimated force F on the hand (TickData.hand_force, from
+dynamics/hand_force_observer.py), the goal is moved so that the centre of pressure,
+not the CoM, lands where the goal says. Standing still, gravity m g at the CoM c and F
+at the hand p_h balance the wheels' normal forces about the centroid O:
+    CoP - O = (m g (c - O)_xy + (p_h - O)_z F_xy - (p_h - O)_xy F_z) / (m g - F_z)
+(horizontal; exact where the contact points are at O's height), so the CoP at goal g
+needs c - O = g (1 - F_z / m g) + ((p_h - O)_xy F_z - (p_h - O)_z F_xy) / m g: a
+person pulling the hand forward with 70 N a metre up moves the CoM goal 10 cm back.
+Why: on the 16 deg ramp the person's pull is what keeps the front wheel down; the
+centroid goal then leans the torso into the hip's stop, and the levels below lose the
+base's travel (README.md). The shift is capped at MAX_FORCE_OFFSET.
 """
 
 import math
@@ -32,7 +45,10 @@ from dreamer_drake.tasks.task import Task, TaskKinematics
 class ComTask(Task):
     dim = 2
     default_svd_threshold = 1e-5  # 1/kg: the CoM's inverse inertia is ~1/20 .. 1/70
-    extra_parameters = {"slope_offset": 0.0}
+    extra_parameters = {"slope_offset": 0.0, "external_force_offset": 0.0}
+    # The largest goal shift for the external force (m): about the support triangle's
+    # inradius (12 cm), beyond which no CoM holds the robot up anyway.
+    MAX_FORCE_OFFSET = 0.15
 
     def __init__(self, name="com", *, goal=(0.0, 0.0), relative: bool = True, **kwargs):
         self.relative = bool(relative)
@@ -63,9 +79,34 @@ class ComTask(Task):
             return np.zeros(2)  # not a terrain a wheel stands on
         return c * n[:2] / n[2]
 
+    def SetParameter(self, key, value) -> None:
+        if key == "external_force_offset" and not 0.0 <= float(value) <= 1.0:
+            raise ValueError(f"task '{self.name}': parameter {key} must be in [0, 1], "
+                             f"got {value}")
+        super().SetParameter(key, value)
+
+    def ForceOffset(self, tick, goal_xy) -> np.ndarray:
+        """The goal's shift for the estimated hand force (world x, y; see above)."""
+        k = self._params["external_force_offset"]
+        F = np.asarray(tick.hand_force, float)
+        if k <= 0 or not self.relative or not np.all(np.isfinite(F)) or not np.any(F):
+            return np.zeros(2)
+        plant, ctx = tick.model.plant, tick.context
+        mg = -plant.CalcTotalMass(ctx, [tick.model.model_instance]) * \
+            plant.gravity_field().gravity_vector()[2]
+        if not mg - F[2] > 0.2 * mg:
+            return np.zeros(2)  # the person carries the robot: no balance to shift
+        r = plant.CalcPointsPositions(ctx, tick.model.hand_frame, np.zeros(3),
+                                      tick.model.world_frame).reshape(3) \
+            - support_centroid(tick.contacts)
+        shift = k * (-goal_xy * F[2] + r[:2] * F[2] - r[2] * F[:2]) / mg
+        n = float(np.linalg.norm(shift))
+        return shift if n <= self.MAX_FORCE_OFFSET else shift * (self.MAX_FORCE_OFFSET / n)
+
     def Command(self, tick, kin):
         goal = self.GoalAt(tick)
-        e = self.Error(kin.x, goal.position(tick.t) + self.SlopeOffset(tick))
+        g = goal.position(tick.t) + self.SlopeOffset(tick)
+        e = self.Error(kin.x, g + self.ForceOffset(tick, g))
         return self.Feedback(e, goal.velocity(tick.t) - kin.xd, goal.acceleration(tick.t)), e
 
 

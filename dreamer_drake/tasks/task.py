@@ -13,7 +13,7 @@ Run-time parameters (listed by `Parameters()`, set by `SetParameter(name, value)
 """
 
 import abc
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
@@ -37,6 +37,8 @@ class TickData:
     t: float
     v: np.ndarray
     contacts: object  # ContactKinematics of the wheels at this state
+    # The estimated external force at the hand (world, N; zero without the observer).
+    hand_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 class Task(abc.ABC):
