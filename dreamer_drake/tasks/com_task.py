@@ -28,7 +28,8 @@ at the hand p_h balance the wheels' normal forces about the centroid O:
     CoP - O = (m g (c - O)_xy + (p_h - O)_z F_xy - (p_h - O)_xy F_z) / (m g - F_z)
 (horizontal; exact where the contact points are at O's height), so the CoP at goal g
 needs c - O = g (1 - F_z / m g) + ((p_h - O)_xy F_z - (p_h - O)_z F_xy) / m g: a
-person pulling the hand forward with 70 N a metre up moves the CoM goal 10 cm back.
+person pulling the hand forward with 70 N, 1.2 m above the contacts, moves the CoM
+goal 12 cm back.
 Why: on the 16 deg ramp the person's pull is what keeps the front wheel down; the
 centroid goal then leans the torso into the hip's stop, and the levels below lose the
 base's travel (README.md). The shift is capped at MAX_FORCE_OFFSET.
