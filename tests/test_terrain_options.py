@@ -131,31 +131,74 @@ def test_flat_board_and_joint_without_step(ramp16):
 
 
 @pytest.mark.parametrize("slope", [7.0, 16.0])
-def test_wheel_normal_switches_where_the_wheel_first_touches_the_ramp(slope):
-    """Terrain.wheel_normal gives the ramp's normal from where a sphere of radius r
-    resting on the board (centre at height r, `lead` ahead of the wheel centre) first
-    touches the ramp's plane: found here by bisection on the sphere's distance to that
-    plane, not from the formula."""
-    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=slope))
-    a, foot = math.radians(slope), terrain.ramp_foot_x
-    n_ramp = np.array([-math.sin(a), math.cos(a)])
-    r, lead = 0.09, 0.011
+def test_true_normals_switch_where_the_rollers_first_touch_the_ramp(slope):
+    """The simulated robot's true_terrain_normals (Terrain.wheel_normal with the
+    rollers' geometry and each wheel's rolling direction) give a wheel the ramp's
+    normal from where its rollers first touch the ramp: found here by bisection on
+    SceneGraph's signed distances between that wheel's roller geometries and the ramp
+    (the base level on the board, the wheels turned through one roller spacing, the
+    closest angle kept), not from the formula. Within 0.3 mm for the front wheel
+    (rolling sideways) and the rear ones (at 30 deg to the rise). The plain-disk
+    formula (the estimator's map) is within 2 mm of it; the pre-session-7 formula was
+    ~1 cm early."""
+    from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+    from dreamer_drake.robot.simulated_robot import SimulatedRobot
+    from pydrake.math import RigidTransform
+    robot = SimulatedRobot(SimulatedPlantConfig(
+        terrain=TerrainConfig(kind="slope", slope_deg=slope)))
+    sim, plant = robot.sim, robot.plant
+    ctx = robot.CreateDefaultContext()
+    pctx = plant.GetMyMutableContextFromRoot(ctx)
+    sg_ctx = sim.scene_graph.GetMyContextFromRoot(ctx)
+    inspector = sim.scene_graph.get_query_output_port().Eval(sg_ctx).inspector()
+    ramp = [g for g in inspector.GetAllGeometryIds() if inspector.GetName(g) == "ramp"]
+    assert len(ramp) == 1
+    base = plant.GetBodyByName("base_link", sim.model_instance)
+    wheels = [plant.GetJointByName(n, sim.model_instance) for n in WHEEL_JOINTS]
+    foot, R = sim.terrain.ramp_foot_x, WHEEL_RADIUS
 
-    def touches(x):  # the sphere's centre at x + lead, height r
-        return n_ramp @ (np.array([x + lead, r]) - np.array([foot, 0.0])) <= r
+    def place(k, x, angle=0.0):
+        """Base level, wheel k's centre at x and every wheel centre at height R."""
+        plant.SetFreeBodyPose(pctx, base, RigidTransform([0.0, 0.0, 0.0]))
+        c = plant.EvalBodyPoseInWorld(pctx, wheels[k].child_body()).translation()
+        plant.SetFreeBodyPose(pctx, base, RigidTransform([x - c[0], 0.0, R - c[2]]))
+        for j in wheels:
+            j.set_angle(pctx, angle)
 
-    lo, hi = foot - 0.2, foot
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if touches(mid) else (mid, hi)
-    for x in (hi - 1e-6, hi + 1e-6):
-        n = terrain.wheel_normal(x, 0.0, r, lead)
-        on_ramp = abs(n[0]) > 0
-        assert on_ramp == touches(x), (x, n)
-    assert foot - hi > 0.005  # it switches before the foot, unlike normal(x, y)
-    assert terrain.normal(hi + 1e-6, 0.0)[0] == 0.0
+    def distance(k, x):
+        best = np.inf
+        for angle in np.linspace(0.0, 2 * math.pi / OmniRollerConfig().count, 13):
+            place(k, x, angle)
+            query = sim.scene_graph.get_query_output_port().Eval(sg_ctx)
+            for p in query.ComputeSignedDistancePairwiseClosestPoints(0.05):
+                ids = {p.id_A, p.id_B}
+                if ramp[0] not in ids:
+                    continue
+                other, = ids - {ramp[0]}
+                body = plant.GetBodyFromFrameId(inspector.GetFrameId(other))
+                if any(body.index() == r.index() for r in sim.rollers[k]):
+                    best = min(best, p.distance)
+        return best
+
+    normals_port = robot.GetOutputPort("true_terrain_normals")
+    a = math.radians(slope)
+    for k in range(3):
+        lo, hi = foot - 0.05, foot
+        for _ in range(24):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if distance(k, mid) <= 0.0 else (mid, hi)
+        touch = 0.5 * (lo + hi)
+        switched = []
+        for dx in (-3e-4, 3e-4):
+            place(k, touch + dx)
+            n = normals_port.Eval(ctx)[3 * k:3 * k + 3]
+            switched.append(bool(n[0] < 0))
+        print(f"\n{slope} deg, wheel {k}: rollers first touch {1000 * (foot - touch):.2f} mm "
+              f"before the foot; plain disk {1000 * R * math.tan(a / 2):.2f} mm")
+        assert switched == [False, True], (k, touch)
+        assert abs((foot - touch) - R * math.tan(a / 2)) < 2e-3
     # Off the ramp's width: the floor.
-    assert terrain.wheel_normal(foot + 0.1, 10.0, r, lead)[2] == 1.0
+    assert sim.terrain.wheel_normal(foot + 0.1, 10.0, 0.09, 0.011)[2] == 1.0
 
 
 @pytest.mark.parametrize("A_deg, B_deg", [(9.0, None), (6.0, 9.0), (9.0, 0.0)])

@@ -89,7 +89,9 @@ Per tick (EstimatorCore.Step):
    of the estimated orientation, exact when the three wheels are on one plane. With a
    terrain map (Estimator(terrain=...), any object with normal(x, y), e.g. the
    simulated robot's model.terrain.Terrain): each wheel gets the map's normal at its
-   estimated wheel-centre (x, y), as SimulatedRobot's true_terrain_normals does; the
+   estimated wheel-centre (x, y), as SimulatedRobot's true_terrain_normals does (for
+   a plain wheel of the model's radius: at the ramp's foot it switches 0.4-1.5 mm
+   earlier than the simulated rollers touch on 16 deg); the
    map is then wrong only by the odometry's position error (near the edge of the
    ramp a wheel switches a few cm early or late). While the wheels straddle the edge
    between the flat board and the ramp the base plane is an average plane: without a

@@ -126,20 +126,31 @@ class Terrain:
             return np.array([-math.sin(a), 0.0, math.cos(a)])
         return np.array([0.0, 0.0, 1.0])
 
-    def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0) -> np.ndarray:
-        """The normal of the surface a wheel centred over (x, y) rolls on; its contact
-        surface is a sphere of `radius` whose centre may sit up to `lead` ahead of the
-        wheel's centre (the simulated rollers: spheres of 0.09 m, 11 mm off the axle;
-        a plain wheel: its radius, lead 0). At the ramp's foot (a concave edge) the
-        wheel touches the ramp from radius * tan(angle / 2) + lead before the foot,
-        while still on the board: from there it can only move on by climbing, so its
-        rolling constraint is the ramp's. With the normal under its centre
-        (normal(x, y), switching at the foot) a controller plans that wheel to roll on
-        along the board into the ramp (measured: a rear wheel stuck against the foot
-        on a 10 deg climb)."""
+    def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0,
+                     rolling_x: float = 1.0) -> np.ndarray:
+        """The normal of the surface a wheel centred over (x, y) rolls on. Its contact
+        surface: spheres of `radius` whose centres lie on a circle of radius `lead`
+        about the wheel's centre, in the wheel's plane (the simulated rollers: 0.09 m
+        spheres 11 mm off the axle; a plain wheel: its radius, lead 0); rolling_x: the
+        x part of the wheel's horizontal rolling direction (the wheel's plane makes
+        that angle with the ramp's rise). At the ramp's foot (a concave edge) the
+        wheel, centred at height radius + lead on the board, first touches the ramp
+        where the circle's reach towards the ramp (the ramp normal n projected on the
+        wheel's plane, |.| = sqrt(sin^2 a rolling_x^2 + cos^2 a)) meets it:
+            x >= foot + ((radius + lead) cos a - radius - lead |.|) / sin a,
+        radius tan(a / 2) before the foot for a plain wheel; from there it can only
+        move on by climbing, so its rolling constraint is the ramp's. With the normal
+        under its centre (normal(x, y), switching at the foot) a controller plans
+        that wheel to roll on along the board into the ramp (measured: a rear wheel
+        stuck against the foot on a 10 deg climb). Checked against SceneGraph's
+        distances between the simulated rollers and the ramp
+        (tests/test_terrain_options.py). Until session 7 the rollers' circle was
+        taken as a sphere `lead` ahead at height `radius`: ~1 cm early."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
-            start = self.ramp_foot_x - radius * math.tan(0.5 * a) - lead
+            reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
+            start = self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
+                                        - lead * reach) / math.sin(a)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
             if start <= x <= x_top:
                 return np.array([-math.sin(a), 0.0, math.cos(a)])

@@ -54,8 +54,15 @@ class TrueTerrainNormals(LeafSystem):
             return
         out = []
         for body in self._wheels:
-            p = self._plant.EvalBodyPoseInWorld(self._ctx, body).translation()
-            out.append(terrain.wheel_normal(p[0], p[1], self._roller_radius, self._lead))
+            X = self._plant.EvalBodyPoseInWorld(self._ctx, body)
+            p = X.translation()
+            # The axle is the wheel frame's z (dreamer.urdf); rolling along axle x up.
+            axle = X.rotation().matrix()[:, 2]
+            u = np.array([axle[1], -axle[0]])
+            n = float(np.linalg.norm(u))
+            rolling_x = abs(u[0]) / n if n > 1e-9 else 0.0
+            out.append(terrain.wheel_normal(p[0], p[1], self._roller_radius, self._lead,
+                                            rolling_x))
         output.SetFromVector(np.concatenate(out))
 
 
