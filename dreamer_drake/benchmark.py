@@ -62,9 +62,21 @@ def _joint_limit_level_figures(model, ticks):
 
 
 def _hand_force_observer_figures(model, ticks):
-    """Tick time with the hand force observer off and on (paper skill, nominal states)."""
-    return _off_on_figures(model, _states(model, 50), ticks,
-                           hand_force_observer=HandForceObserverConfig(enabled=True))[0]
+    """Tick time with the hand force observer off and on (paper skill): on nominal
+    states, and on states with the hip and the elbow at their upper limits (the hard-
+    stop torques' non-negative least squares runs every tick)."""
+    config = HandForceObserverConfig(enabled=True)
+    result = _off_on_figures(model, _states(model, 50), ticks, hand_force_observer=config)[0]
+    idx = model.indices.joints
+    at_stops = []
+    for q, v in _states(model, 50, seed=1):
+        q = q.copy()
+        for name in ("hip_pitch", "thorax_pitch", "right_j3"):
+            q[idx[name].q] = idx[name].upper
+        at_stops.append((q, v))
+    stops = _off_on_figures(model, at_stops, ticks, hand_force_observer=config)[0]
+    result.update({f"{k}_at_stops": val for k, val in stops.items()})
+    return result
 
 
 def _off_on_figures(model, states, ticks, **option):
@@ -272,7 +284,9 @@ def _print(r):
     ho = r.get("hand_force_observer")
     if ho:
         print(f"hand force observer (paper skill): median {ho['median_us_off']:.0f} us off, "
-              f"{ho['median_us_on']:.0f} us on (p99 {ho['p99_us_on']:.0f})")
+              f"{ho['median_us_on']:.0f} us on (p99 {ho['p99_us_on']:.0f}); hip and elbow at "
+              f"their stops: {ho['median_us_off_at_stops']:.0f} / "
+              f"{ho['median_us_on_at_stops']:.0f} us (p99 {ho['p99_us_on_at_stops']:.0f})")
     for n, rtf in r["plant_realtime_factor_by_roller_count"].items():
         print(f"simulated plant, {n} rollers per wheel, zero torques: real-time x{rtf:.2f}")
     for name, row in r.get("scenario_realtime_factor", {}).items():
