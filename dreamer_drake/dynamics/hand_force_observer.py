@@ -65,7 +65,7 @@ class HandForceObserverConfig:
     # fall must not make the controller cancel an unbounded force.
     max_force: float = 250.0
     # A joint this close to a position limit (rad) may be against its hard stop: its
-    # row gets an unknown stop torque of the stop's sign (the module docstring). 0: never.
+    # row gets an unknown stop torque of the stop's sign (module docstring); 0: never.
     stop_margin: float = 0.02
     # The largest stop torque the estimate keeps (N m).
     max_stop_torque: float = 300.0
