@@ -20,7 +20,12 @@ the suite (stated per test); the full-length runs and their figures are in READM
     max <= 3 mm (issue targets), the hand measured in the true state;
   * upper-body compliance (diagrams/upper_body_compliance.yaml), estimator in the loop,
     the first 8.7 s (two table points, the torso and the forearm pushes): no fall, each
-    push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s.
+    push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s;
+  * balance on the tilting platform, +-11 deg (diagrams/balance_tilt.yaml and
+    balance_tilt_no_com.yaml), estimator in the loop, the first 12 s (the swing starts
+    at 2 s; one and a quarter periods of 8 s): with the CoM task no fall, without it a
+    fall (measured at 9.6 s in the full run). The issue's 4 cm is not met and not
+    claimed (README.md: 9.58 cm over 20 s; static floor at 9 deg forward 3.6 cm).
 """
 
 from pathlib import Path
@@ -103,3 +108,15 @@ def test_upper_body_compliance_first_two_pushes_with_the_estimator():
     for p in pushes:
         assert p["peak_deviation_m"] <= 0.05, p
         assert p["return_time_s"] is not None and p["return_time_s"] <= 1.0, p
+
+
+def test_balance_tilt_keeps_the_robot_up_where_posture_alone_falls():
+    fell = {}
+    for name in ("balance_tilt", "balance_tilt_no_com"):
+        s = scenario(name, ["duration=12.0"])
+        assert s.state_source == "estimator" and s.terrain.tilt.amplitude_deg == 11.0
+        m = run(scenario=s, progress=False).metrics
+        fell[name] = m["fell"]
+        print(f"\n{name}, 12 s: fell {m['fell']} at {m['fell_time_s']} s, CoM error max "
+              f"{m['com_error_max_m'] * 100:.2f} cm")
+    assert fell == {"balance_tilt": False, "balance_tilt_no_com": True}, fell
