@@ -21,6 +21,11 @@ the suite (stated per test); the full-length runs and their figures are in READM
   * upper-body compliance (diagrams/upper_body_compliance.yaml), estimator in the loop,
     the first 8.7 s (two table points, the torso and the forearm pushes): no fall, each
     push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s;
+  * the steepest ramp climbed (diagrams/slope_max.yaml, 9 deg), compressed as the 7 deg
+    climb, one climb (the target 1.239 m ahead, 0.141 m up in 6 s): no fall, climbed
+    >= 0.7 m (measured 0.95 m), slip under 5 % of the time (the CoM error, 3.0 cm
+    measured, is printed, not asserted: the scenario's CoM goal offset costs the 3 cm
+    target, README.md);
   * balance on the tilting platform, +-11 deg (diagrams/balance_tilt.yaml and
     balance_tilt_no_com.yaml), estimator in the loop, the first 12 s (the swing starts
     at 2 s; one and a quarter periods of 8 s): with the CoM task no fall, without it a
@@ -108,6 +113,23 @@ def test_upper_body_compliance_first_two_pushes_with_the_estimator():
     for p in pushes:
         assert p["peak_deviation_m"] <= 0.05, p
         assert p["return_time_s"] is not None and p["return_time_s"] <= 1.0, p
+
+
+def test_slope_max_one_climb_with_the_estimator():
+    s = scenario("slope_max", [
+        "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
+        "disturbances.person.start_time=2.0",
+        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 1.239, 0, 0.141], "
+        "[11.0, 1.239, 0, 0.141]]",
+        "duration=11.0"])
+    assert s.state_source == "estimator" and s.terrain.slope_deg == 9.0
+    m = run(scenario=s, progress=False).metrics
+    print(f"\nslope_max (9 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, CoM "
+          f"error max {m['com_error_max_m'] * 100:.2f} cm, slip fraction "
+          f"{m['wheel_slip_fraction']:.4f}")
+    assert m["fell"] is False, m
+    assert m["distance_climbed_m"] >= 0.7, m
+    assert m["wheel_slip_fraction"] < 0.05, m
 
 
 def test_balance_tilt_keeps_the_robot_up_where_posture_alone_falls():
