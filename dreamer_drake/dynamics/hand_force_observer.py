@@ -111,8 +111,7 @@ class HandForceObserver:
         self.S[np.arange(len(rows)), rows] = 1.0
         self.S[len(rows), ix.v_indices(WIRE)] = 1.0
         self._hip_v = ix.joints[WIRE[0]].v
-        # Each joint's row in S, its q index and limits (for the stop torques).
-        # (Each joint's row in S, its q and v indices and limits: the stop torques.)
+        # Each joint's row in S, its q and v indices and limits (the stop torques).
         self._stops = [(k, ix.joints[n].q, ix.joints[n].v, ix.joints[n].lower,
                         ix.joints[n].upper)
                        for k, n in enumerate(n for n in UPPER_BODY_JOINTS if n not in WIRE)]
