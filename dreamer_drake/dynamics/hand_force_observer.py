@@ -1,11 +1,11 @@
 """External force at the hand, estimated from the model's dynamics (our addition).
 
 Why: in kinesthetic guidance a person pulls the hand (the scenarios' person with up to
-180 N), about 1 m above the wheels. The paper's controller does not know that force, so its constrained
-dynamics predict the wrong contact forces and accelerations: measured on the 16 deg
-climb with the front wheel on the ramp and the rear ones on the flat, the model put
-+400 N (adhesion) on the front wheel where the plant had 340 N of compression, and
-the levels then pushed the base with the hip instead of the wheels; the base stalled
+180 N), about 1 m above the wheels. The paper's controller does not know that force, so
+its constrained dynamics predict the wrong contact forces and accelerations: measured on
+the 16 deg climb with the front wheel on the ramp and the rear ones on the flat, the
+model put +400 N (adhesion) on the front wheel where the plant had 340 N of compression,
+and the levels then pushed the base with the hip instead of the wheels; the base stalled
 at the ramp's foot. With the (true) force in the model its contact forces were all
 compressive and its base acceleration within 0.6 m/s^2 of the plant's.
 
@@ -23,17 +23,18 @@ estimate was 20-35 N off near the ramp's foot (measured; 2-8 N with S).
 vdot is not measured: r is low-passed with a first-order filter of cutoff w, its
 acceleration part as A w (v - v_f), the derivative of the low-passed velocity v_f (no
 numerical differentiation), and b + g - U^T tau through the same filter; tau is the
-torque the controller sent at the previous tick. Whatever the model gets wrong appears as a force at the hand too. Standing, it is
-within 0.3 N on average (peaks of 6.6 N from the sensors' noise); a 31 N push on the
-hand comes out 0.3 N off (tests/test_hand_force_observer.py). A joint against its hard
-stop is the known limitation: the stop's torque is on its row and not in the model.
-Measured on the 16 deg climb, with the hip, the elbow and two wrist joints at their
-stops on the ramp, the plain least squares was 50-250 N off (mostly upwards: 240 N up
-and 120 N back where the person pulled 70 N forward and 70 N down), and the controller,
-cancelling that force, fell. Leaving those rows out altogether was ill-conditioned
-(100-250 N off sideways). So a joint within `stop_margin` of a position limit gets an
-unknown stop torque s_i on its row, of the stop's sign only (a stop pushes, it does not
-pull), and F and s >= 0 are solved together:
+torque the controller sent at the previous tick. Whatever the model gets wrong appears
+as a force at the hand too. Standing, it is within 0.3 N on average (peaks of 6.6 N from
+the sensors' noise); a 31 N push on the hand comes out 0.3 N off
+(tests/test_hand_force_observer.py). A joint against its hard stop needs more: the
+stop's torque is on its row and not in the model. Measured on the 16 deg
+climb, with the hip, the elbow and two wrist joints at their stops on the ramp, the
+plain least squares was 50-250 N off (mostly upwards: 240 N up and 120 N back where the
+person pulled 70 N forward and 70 N down), and the controller, cancelling that force,
+fell. Leaving those rows out altogether was ill-conditioned (100-250 N off sideways). So
+a joint within `stop_margin` of a position limit gets an unknown stop torque s_i on its
+row, of the stop's sign only (a stop pushes, it does not pull), and F and s >= 0 are
+solved together:
     min |S J_h^T F + S E s - S r|,   s >= 0,
 E's columns the stops' unit torques: a row at a stop counts only while its residual has
 the sign a stop cannot give. On a recorded 16 deg climb (the rows, the joint positions
@@ -141,17 +142,17 @@ class HandForceObserver:
                 (np.zeros((self.S.shape[0], 0)), np.zeros((self.S.shape[1], 0))))
 
     @staticmethod
-    def Solve(M, b, E) -> tuple[np.ndarray, np.ndarray]:
-        """(F, s) of min |M F + E s - b| over s >= 0 (E may have no columns; M has
-        full column rank). F is eliminated, F(s) = M^+ (b - E s), which leaves the
-        non-negative least squares |P (E s - b)| for s, P = I - M M^+ the projector
-        onto what F cannot explain."""
-        M_pinv = np.linalg.pinv(M)
+    def Solve(U, sv, Vt, b, E) -> tuple[np.ndarray, np.ndarray]:
+        """(F, s) of min |M F + E s - b| over s >= 0, M = U diag(sv) Vt of full column
+        rank (E may have no columns). F is eliminated, F(s) = M^+ (b - E s), which
+        leaves the non-negative least squares |P (E s - b)| for s, P = I - U U^T the
+        projector onto what F cannot explain."""
         s = np.zeros(E.shape[1])
         if E.shape[1]:
-            P = np.eye(M.shape[0]) - M @ M_pinv
+            P = np.eye(U.shape[0]) - U @ U.T
             s, _ = scipy.optimize.nnls(P @ E, P @ b)
-        return M_pinv @ (b - E @ s), s
+            b = b - E @ s
+        return Vt.T @ ((U.T @ b) / sv), s
 
     def Update(self, state: HandForceObserverState, dyn, q, v, tau_prev, t):
         """The estimate for the model's current state q, v and the previous tick's
@@ -172,10 +173,11 @@ class HandForceObserver:
         r = dyn.A @ (w * (v - new.v_f)) + new.h_f
         J_h = self.model.HandJacobian()
         M = self.S @ J_h.T
-        if not np.linalg.svd(M, compute_uv=False)[-1] >= self.MIN_SINGULAR_VALUE:
+        U, sv, Vt = np.linalg.svd(M, full_matrices=False)  # one SVD: the check and M^+
+        if not sv[-1] >= self.MIN_SINGULAR_VALUE:
             return none, new
         E, G = self.StopColumns(q)
-        F, s = self.Solve(M, self.S @ r, E)
+        F, s = self.Solve(U, sv, Vt, self.S @ r, E)
         n = float(np.linalg.norm(F))
         if not (math.isfinite(n) and np.all(np.isfinite(s))):
             return none, HandForceObserverState(t=t)

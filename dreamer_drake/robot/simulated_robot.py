@@ -56,7 +56,8 @@ class TrueTerrainNormals(LeafSystem):
         for body in self._wheels:
             X = self._plant.EvalBodyPoseInWorld(self._ctx, body)
             p = X.translation()
-            # The axle is the wheel frame's z (dreamer.urdf); rolling along axle x up.
+            # The axle is the wheel frame's z (dreamer.urdf); the wheel rolls along the
+            # horizontal perpendicular to it, u = axle x z.
             axle = X.rotation().matrix()[:, 2]
             u = np.array([axle[1], -axle[0]])
             n = float(np.linalg.norm(u))

@@ -30,9 +30,11 @@ at the hand p_h balance the wheels' normal forces about the centroid O:
 needs c - O = g (1 - F_z / m g) + ((p_h - O)_xy F_z - (p_h - O)_z F_xy) / m g: a
 person pulling the hand forward with 70 N, 1.2 m above the contacts, moves the CoM
 goal 12 cm back.
-Why: on the 16 deg ramp the person's pull is what keeps the front wheel down; the
-centroid goal then leans the torso into the hip's stop, and the levels below lose the
-base's travel (README.md). The shift is capped at MAX_FORCE_OFFSET.
+Why: a person's pull a metre up moves the CoP as much as the CoM does; with the
+centroid as the goal the torso leans into the hip's stop against it. Measured
+(README.md): a compressed 16 deg climb got over the ramp's foot with k 0.5 (0.18 m, no
+fall; 0.03 m with k 0); the full-length climbs still fall, no scenario uses it. The
+shift is capped at MAX_FORCE_OFFSET.
 """
 
 import math
