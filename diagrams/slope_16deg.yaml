@@ -60,8 +60,9 @@ hand_force_observer:
   # estimate reads the stops' torques as a force of the person: 240 N up and 120 N back
   # where the person pulls 70 N forward and down. With the stop handling (the default,
   # stop_margin 0.02) the estimate follows the person within about 10 N (measured on
-  # this scenario), and the robot stalls with its front wheel on the ramp: no climb
-  # (0.008 m), a fall at 29.1 s as the person brings it back (README.md). With the plain
+  # this scenario), and the robot stalls with its front wheel on the ramp: 0.008 m and a
+  # fall at 29.1 s, or, with rounding-level differences in the solve, 0.18 m and a
+  # safety stop at 40.6 s (README.md). With the plain
   # estimate it gets over the kink and climbs 0.79 m. So the climb relies on the
   # estimate's error, and the kink is the open problem: the base level drives the base
   # through the hip (where the wheels stand on two planes, base pitch and travel are
