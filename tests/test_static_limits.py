@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from dreamer_drake.analysis.tilt_limits import min_centroid_offset
+from dreamer_drake.analysis.tilt_limits import min_centroid_offset, tilt_limit, wheel_loads
 from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE, nominal_posture
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
@@ -73,3 +73,48 @@ def test_min_centroid_offset_across_slopes(model):
     # The finding reported in README.md: on the 16 deg ramp no posture brings the CoM
     # within the issue's 3 cm of the centroid.
     assert free[16.0] > 0.03
+
+
+def test_tipping_limit_with_the_hand_held(model):
+    """The kinesthetic skill's static tipping limit (the person holds the hand at its
+    rest point): no higher than with the hand free; its posture holds the hand; and at
+    that tilt the wheel loads, from a separate computation (the linear force and moment
+    balance, not the ray to the triangle's boundary), put one wheel at zero."""
+    free = tilt_limit(model, UPHILL, nominal_posture())
+    held = tilt_limit(model, UPHILL, nominal_posture(), hand_base_goal=NOMINAL_HAND_BASE)
+    print(f"tipping facing uphill: hand free {free.alpha_max_deg:.2f} deg, held "
+          f"{held.alpha_max_deg:.2f} deg, nominal {held.alpha_nominal_deg:.2f} deg")
+    assert held.alpha_nominal_deg <= held.alpha_max_deg <= free.alpha_max_deg + 1e-6
+    ctx = model.plant.CreateDefaultContext()
+    q = model.DefaultPositions()
+    q[model.indices.q_indices(UPPER_BODY_JOINTS)] = held.posture
+    q[model.indices.joints["thorax_pitch"].q] = q[model.indices.joints["hip_pitch"].q]
+    model.plant.SetPositions(ctx, q)
+    hand = model.plant.CalcPointsPositions(ctx, model.hand_frame, np.zeros(3),
+                                           model.world_frame).reshape(3)
+    assert np.linalg.norm(hand - NOMINAL_HAND_BASE) < 1e-4
+    weight = 9.81 * model.plant.CalcTotalMass(ctx, [model.model_instance])
+    for posture, alpha in ((held.posture, held.alpha_max_deg),
+                           (free.posture, free.alpha_max_deg)):
+        N = wheel_loads(model, posture, alpha, UPHILL)
+        assert N.sum() == pytest.approx(weight * math.cos(math.radians(alpha)), rel=1e-9)
+        assert abs(N.min()) < 1e-3 * N.sum()  # on the tipping edge
+        # A degree less: all three wheels carry load; a degree more: one would pull.
+        assert wheel_loads(model, posture, alpha - 1.0, UPHILL).min() > 0
+        assert wheel_loads(model, posture, alpha + 1.0, UPHILL).min() < 0
+
+
+def test_front_wheel_load_on_the_ramp(model):
+    """The figure README.md reports for the climbs: in the posture nearest the CoM goal
+    with the hand held, the front wheel's share of the weight falls with the slope (a
+    person's pull or its release at the hand moves the load between the wheels)."""
+    shares = {}
+    for a in (7.0, 12.0, 16.0):
+        _, posture = min_centroid_offset(model, a, UPHILL, nominal_posture(),
+                                         hand_base_goal=NOMINAL_HAND_BASE)
+        N = wheel_loads(model, posture, a, UPHILL)
+        assert np.all(N > 0)
+        shares[a] = N[0] / N.sum()
+    print({a: round(s, 3) for a, s in shares.items()})
+    assert shares[7.0] > shares[12.0] > shares[16.0]
+    assert shares[16.0] < 0.1

@@ -94,7 +94,12 @@ def _ray_to_boundary(p, d, tri) -> float:
     return best if inside else -abs(best)
 
 
-def tilt_limit(model, direction_deg: float, nominal: np.ndarray, restarts=8, seed=0) -> TiltLimit:
+def tilt_limit(model, direction_deg: float, nominal: np.ndarray, restarts=8, seed=0,
+               hand_base_goal=None) -> TiltLimit:
+    """The largest tilt alpha*(q, d) over the postures within the joint limits; with
+    `hand_base_goal` (base frame) only over those that hold the hand there (the
+    kinesthetic skill's hand-base level, where the person holds the hand): SLSQP with
+    the hand as an equality, instead of L-BFGS-B over the bounds alone."""
     space = _PostureSpace(model)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
 
@@ -102,13 +107,58 @@ def tilt_limit(model, direction_deg: float, nominal: np.ndarray, restarts=8, see
         c = space.Com(x)
         return math.atan2(_ray_to_boundary(c[:2], d, space.triangle), c[2])
 
+    def hand(x):
+        return _hand_error(model, space, x, hand_base_goal)
+
     best_x, best = nominal.copy(), alpha(nominal)
+    if hand_base_goal is not None and np.linalg.norm(hand(nominal)) >= 1e-4:
+        best_x, best = nominal.copy(), -math.inf  # the nominal posture does not qualify
     for x0 in space.RandomStarts(nominal, restarts, seed):
-        res = scipy.optimize.minimize(lambda x: -alpha(x), x0, method="L-BFGS-B",
-                                      bounds=space.bounds)
-        if -res.fun > best:
-            best, best_x = -res.fun, res.x
+        if hand_base_goal is None:
+            res = scipy.optimize.minimize(lambda x: -alpha(x), x0, method="L-BFGS-B",
+                                          bounds=space.bounds)
+            x = res.x
+        else:
+            res = scipy.optimize.minimize(lambda x: -alpha(x), x0, method="SLSQP",
+                                          bounds=space.bounds,
+                                          constraints=[{"type": "eq", "fun": hand}],
+                                          options={"maxiter": 300, "ftol": 1e-12})
+            x = np.clip(res.x, space.lo, space.hi)
+            if np.linalg.norm(hand(x)) >= 1e-4:
+                continue
+        if alpha(x) > best:
+            best, best_x = alpha(x), x
     return TiltLimit(direction_deg, math.degrees(best), math.degrees(alpha(nominal)), best_x)
+
+
+def _hand_error(model, space, x, hand_base_goal) -> np.ndarray:
+    """Hand position of posture x minus its goal (base frame: the base sits at the
+    origin, level)."""
+    p = model.plant.CalcPointsPositions(space.Set(x), model.hand_frame, np.zeros(3),
+                                        model.world_frame).reshape(3)
+    return p - np.asarray(hand_base_goal, float)
+
+
+def wheel_loads(model, posture, alpha_deg: float, direction_deg: float) -> np.ndarray:
+    """The three wheels' normal forces (N) standing still on a plane tilted alpha with
+    downhill direction d (base frame), the posture's weight alone: the normal force and
+    the two tipping moments about gravity's line through the CoM balanced (3 equations,
+    3 unknowns). Negative: that wheel would have to pull, the robot tips."""
+    space = _PostureSpace(model)
+    ctx = space.Set(posture)
+    m = model.plant.CalcTotalMass(ctx, [model.model_instance])
+    c = model.plant.CalcCenterOfMassPositionInWorld(ctx, [model.model_instance])
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
+    return _normal_forces(m * 9.81, c, space.triangle, math.radians(alpha_deg), d)[0]
+
+
+def _normal_forces(weight, c, pts, alpha, d):
+    """(N, p): the wheels' normal forces for CoM c (base frame, level base at the origin)
+    on the plane tilted alpha, and where gravity's line meets the plane (the CoM shifted
+    downhill by c_z tan(alpha))."""
+    p = c[:2] + c[2] * math.tan(alpha) * d
+    A = np.vstack([np.ones(3), pts[:, 0], pts[:, 1]])
+    return np.linalg.solve(A, weight * math.cos(alpha) * np.array([1.0, p[0], p[1]])), p
 
 
 def friction_limit(model, direction_deg: float, posture: np.ndarray, mu: float) -> float:
@@ -135,11 +185,8 @@ def friction_limit(model, direction_deg: float, posture: np.ndarray, mu: float) 
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
 
     def ok(alpha):
-        W_n, W_t = m * g * math.cos(alpha), m * g * math.sin(alpha)
-        # Where gravity's line meets the plane: the CoM shifted downhill by c_z tan(alpha).
-        p = c[:2] + c[2] * math.tan(alpha) * d
-        A = np.vstack([np.ones(3), pts[:, 0], pts[:, 1]])
-        N = np.linalg.solve(A, W_n * np.array([1.0, p[0], p[1]]))
+        W_t = m * g * math.sin(alpha)
+        N, p = _normal_forces(m * g, c, pts, alpha, d)
         if np.any(N < 0):
             return False
         # Forces: sum F_i u_i = -W_t d (hold against gravity); yaw moment about p.
@@ -194,9 +241,7 @@ def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
         return r - along * d + along * math.cos(a) * d
 
     def hand(x):
-        p = model.plant.CalcPointsPositions(space.Set(x), model.hand_frame, np.zeros(3),
-                                            model.world_frame).reshape(3)
-        return p - np.asarray(hand_base_goal, float)  # the base sits at the origin, level
+        return _hand_error(model, space, x, hand_base_goal)
 
     cons = [] if hand_base_goal is None else [{"type": "eq", "fun": hand}]
     best, best_x = math.inf, nominal.copy()
@@ -231,7 +276,13 @@ if __name__ == "__main__":
           "(the CoM task's error) any posture within the joint limits reaches:")
     for a in (0.0, 7.0, 10.0, 13.0, 16.0):
         free, _ = min_centroid_offset(m, a, 180.0, nominal_posture())
-        held, _ = min_centroid_offset(m, a, 180.0, nominal_posture(),
-                                      hand_base_goal=NOMINAL_HAND_BASE)
+        held, posture = min_centroid_offset(m, a, 180.0, nominal_posture(),
+                                            hand_base_goal=NOMINAL_HAND_BASE)
+        N = wheel_loads(m, posture, a, 180.0)
         print(f"  {a:4.0f} deg: hand free {free * 100:5.2f} cm; hand held at its rest point "
-              f"(kinesthetic skill) {held * 100:5.2f} cm")
+              f"(kinesthetic skill) {held * 100:5.2f} cm, the front wheel then carrying "
+              f"{N[0]:4.0f} N ({100 * N[0] / N.sum():4.1f} % of the weight)")
+    lim = tilt_limit(m, 180.0, nominal_posture(), hand_base_goal=NOMINAL_HAND_BASE)
+    print(f"facing uphill with the hand held at its rest point: tipping {lim.alpha_max_deg:5.1f}"
+          f" deg, holding with friction 0.8 in that posture "
+          f"{friction_limit(m, 180.0, lim.posture, 0.8):5.1f} deg")
