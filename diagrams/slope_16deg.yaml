@@ -12,7 +12,7 @@
 # (xy_compensation, yaw_compensation 1: with 0 its 1.8 m/s^2 up the ramp came out as
 # 0.3), holding its heading (heading_kp 16; 40 fell at the same time) and driving at up
 # to the paper's 0.35 m/s (0.5 before). With them the robot gets onto the ramp and
-# climbs 0.8 m up it, then falls as the person starts back down (README.md); without
+# climbs 0.7-0.8 m up it, then falls as the person starts back down (README.md); without
 # them it fell at the ramp's foot on the first climb (19.1 s).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
@@ -62,10 +62,10 @@ hand_force_observer:
   # stop_margin 0.02) the estimate follows the person within about 10 N (measured on
   # this scenario), and the robot stalls with its front wheel on the ramp: 0.008 m and a
   # fall at 29.1 s, or, with rounding-level differences in the solve, 0.18 m and a
-  # safety stop at 40.6 s (README.md). With the plain
-  # estimate it gets over the kink and climbs 0.79 m. So the climb relies on the
-  # estimate's error, and the kink is the open problem: the base level drives the base
-  # through the hip (where the wheels stand on two planes, base pitch and travel are
+  # safety stop at 40.6 s (README.md). With the plain estimate it gets over the kink and
+  # climbs 0.79 m (0.73 m with session 8's person model: README.md). So the climb
+  # relies on the estimate's error, and the kink is the open problem: the base level
+  # drives the base through the hip (where the wheels stand on two planes, base pitch and travel are
   # coupled) with the hip at its stop and its torque limit, and the wheels push little.
   stop_margin: 0.0
 skill_parameters:

@@ -258,7 +258,9 @@ def test_paper_timeline(slope_scenario):
     w0, w1 = np.array(person.waypoints[0]), np.array(person.waypoints[1])
     rate = (w1[1:] - w0[1:]) / (w1[0] - w0[0])
     np.testing.assert_allclose(target() - anchor, 0.5 * rate, atol=1e-9)
-    expected = person.stiffness * 0.5 * rate
+    # The hand is still (the plant is not simulated): the damping acts on the target's
+    # velocity relative to it.
+    expected = person.stiffness * 0.5 * rate + person.damping * rate
     expected *= min(1.0, person.max_force / np.linalg.norm(expected))
     np.testing.assert_allclose(force(), expected, rtol=1e-6)
     assert rig.active() == "kinesthetic" and rig.skill().base_enabled

@@ -21,9 +21,9 @@ the suite (stated per test); the full-length runs and their figures are in READM
   * upper-body compliance (diagrams/upper_body_compliance.yaml), estimator in the loop,
     the first 8.7 s (two table points, the torso and the forearm pushes): no fall, each
     push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s;
-  * the steepest ramp climbed (diagrams/slope_max.yaml, 9 deg), compressed as the 7 deg
-    climb, one climb (the target 1.239 m ahead, 0.141 m up in 6 s): no fall, climbed
-    >= 0.7 m (measured 0.95 m), slip under 5 % of the time (the CoM error, 3.0 cm
+  * the steepest ramp climbed (diagrams/slope_max.yaml, 8 deg), compressed as the 7 deg
+    climb, one climb (the target 1.241 m ahead, 0.125 m up in 6 s): no fall, climbed
+    >= 0.7 m (measured 0.945 m), slip under 5 % of the time (the CoM error, 2.86 cm
     measured, is printed, not asserted: the scenario's CoM goal offset costs the 3 cm
     target, README.md);
   * balance on the tilting platform, +-11 deg (diagrams/balance_tilt.yaml and
@@ -119,12 +119,12 @@ def test_slope_max_one_climb_with_the_estimator():
     s = scenario("slope_max", [
         "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
         "disturbances.person.start_time=2.0",
-        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 1.239, 0, 0.141], "
-        "[11.0, 1.239, 0, 0.141]]",
+        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 1.241, 0, 0.125], "
+        "[11.0, 1.241, 0, 0.125]]",
         "duration=11.0"])
-    assert s.state_source == "estimator" and s.terrain.slope_deg == 9.0
+    assert s.state_source == "estimator" and s.terrain.slope_deg == 8.0
     m = run(scenario=s, progress=False).metrics
-    print(f"\nslope_max (9 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, CoM "
+    print(f"\nslope_max (8 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, CoM "
           f"error max {m['com_error_max_m'] * 100:.2f} cm, slip fraction "
           f"{m['wheel_slip_fraction']:.4f}")
     assert m["fell"] is False, m

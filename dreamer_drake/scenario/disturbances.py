@@ -14,7 +14,11 @@ from pydrake.trajectories import PiecewisePolynomial
 
 @dataclass
 class PersonConfig:
-    # A person holding the hand: F = k (target - p_hand) - c v_hand, capped at max_force.
+    # A person holding the hand: F = k (target - p_hand) + c (v_target - v_hand), capped
+    # at max_force. The damping acts on the hand's velocity relative to the target's: a
+    # person walking the robot up a ramp moves their hand with the target (until session
+    # 8 it damped the hand's world velocity, holding the robot back by c v, 15 N at 0.25
+    # m/s, all the way up).
     enabled: bool = False
     stiffness: float = 300.0  # N/m
     damping: float = 40.0  # N s/m
@@ -73,6 +77,7 @@ class Disturbances(LeafSystem):
             if W.shape[0] == 1:
                 W = np.vstack([W, W + [1.0, 0, 0, 0]])
             self._path = PiecewisePolynomial.FirstOrderHold(W[:, 0], W[:, 1:].T)
+            self._path_rate = self._path.derivative(1)
             self._path_end = W[-1, 0]
         self._x = self.DeclareVectorInputPort("plant_state", sim.plant.num_multibody_states())
         self._anchor = self.DeclareAbstractState(AbstractValue.Make(np.full(3, np.nan)))
@@ -99,23 +104,29 @@ class Disturbances(LeafSystem):
             state.get_mutable_abstract_state(self._anchor).set_value(self._hand(context)[0])
 
     def _target(self, context):
+        """(position, velocity) of the person's target, None before it is set."""
         person = self._config.person
         anchor = context.get_abstract_state(self._anchor).get_value()
         if not person.enabled or np.isnan(anchor[0]):
             return None
         if self._path is None:
-            return anchor
-        t = min(context.get_time(), self._path_end)
-        offset = self._path.value(t).reshape(3)
-        return anchor + offset if person.relative else offset
+            return anchor, np.zeros(3)
+        t = context.get_time()
+        # value() holds the ends; the rate is zero outside the path (it would be the
+        # end segments' slope).
+        moving = self._path.start_time() <= t < self._path_end
+        rate = self._path_rate.value(t).reshape(3) if moving else np.zeros(3)
+        offset = self._path.value(min(t, self._path_end)).reshape(3)
+        return (anchor + offset if person.relative else offset), rate
 
     def _person_force(self, context):
         target = self._target(context)
         if target is None:
             return np.zeros(3), None
+        target, target_v = target
         p, v = self._hand(context)
         person = self._config.person
-        f = person.stiffness * (target - p) - person.damping * v
+        f = person.stiffness * (target - p) + person.damping * (target_v - v)
         n = np.linalg.norm(f)
         if n > person.max_force:
             f *= person.max_force / n
@@ -126,7 +137,7 @@ class Disturbances(LeafSystem):
 
     def _CalcTarget(self, context, output):
         target = self._target(context)
-        output.SetFromVector(np.full(3, np.nan) if target is None else target)
+        output.SetFromVector(np.full(3, np.nan) if target is None else target[0])
 
     def _Calc(self, context, output):
         t = context.get_time()
