@@ -264,6 +264,14 @@ def test_paper_timeline(slope_scenario):
     expected *= min(1.0, person.max_force / np.linalg.norm(expected))
     np.testing.assert_allclose(force(), expected, rtol=1e-6)
     assert rig.active() == "kinesthetic" and rig.skill().base_enabled
+    # After the last waypoint the target stands still: the spring alone on the still hand
+    # (the path's derivative, held past its end, would add the last segment's rate).
+    rig.AdvanceTo(person.waypoints[-1][0] + 0.5)
+    last = np.array(person.waypoints[-1][1:])
+    np.testing.assert_allclose(target() - anchor, last, atol=1e-9)
+    expected = person.stiffness * (anchor + last - hand)
+    expected *= min(1.0, person.max_force / max(np.linalg.norm(expected), 1e-12))
+    np.testing.assert_allclose(force(), expected, rtol=1e-6, atol=1e-9)
 
 
 # --------------------------------------------------------------------------------------
