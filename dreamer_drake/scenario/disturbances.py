@@ -8,6 +8,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -23,9 +24,20 @@ class PersonConfig:
     stiffness: float = 300.0  # N/m
     damping: float = 40.0  # N s/m
     max_force: float = 80.0  # N
-    # The target's path: waypoints [t, x, y, z] (s, m, world); linear between them,
-    # held after the last. Empty: the target starts and stays at the hand.
+    # The target's path: waypoints [t, x, y, z] (s, m, world), held after the last.
+    # Empty: the target starts and stays at the hand.
     waypoints: list[list[float]] = field(default_factory=list)
+    # Between waypoints: "linear" (constant speed; the velocity jumps at each waypoint,
+    # a reversal in no time) or "min_jerk" (a human reaching movement, Flash and Hogan
+    # 1985: s = 10 tau^3 - 15 tau^4 + 6 tau^5, at rest at each waypoint, peak speed 1.875
+    # x the segment's mean).
+    profile: str = "linear"
+    # A person who waits for the robot: the target's progress along the path slows
+    # when it leads the hand (along the path's current segment) by more than half this
+    # distance and stops at it (m; .inf:
+    # the path runs on the clock whatever the robot does, the target running away from
+    # a stalled robot and the spring's force growing to max_force).
+    max_lead: float = float("inf")
     # The target is the hand's position at `start_time` plus the waypoint offsets, if
     # `relative` (then waypoints give displacements [t, dx, dy, dz]).
     relative: bool = True
@@ -46,6 +58,23 @@ class PushConfig:
 class DisturbancesConfig:
     person: PersonConfig = field(default_factory=PersonConfig)
     pushes: list[PushConfig] = field(default_factory=list)
+
+
+def _min_jerk_path(W) -> PiecewisePolynomial:
+    """Waypoints W (rows [t, x, y, z]) joined by minimum-jerk segments: each the quintic
+    with zero velocity and acceleration at both ends (a Hermite quintic with those end
+    conditions is exactly the minimum-jerk movement)."""
+    breaks, x = W[:, 0], W[:, 1:]
+    polys = []
+    for i in range(len(breaks) - 1):
+        T = breaks[i + 1] - breaks[i]
+        d = x[i + 1] - x[i]
+        # x(t) = x_i + d (10 u^3 - 15 u^4 + 6 u^5), u = (t - t_i) / T, as a polynomial in
+        # (t - t_i): coefficients of powers 0..5.
+        c = [0.0, 0.0, 0.0, 10 / T**3, -15 / T**4, 6 / T**5]
+        polys.append(np.array([[Polynomial([x[i][k]] + [d[k] * cp for cp in c[1:]])]
+                               for k in range(3)]))
+    return PiecewisePolynomial(polys, list(breaks))
 
 
 class Disturbances(LeafSystem):
@@ -76,11 +105,23 @@ class Disturbances(LeafSystem):
                                  "increasing t")
             if W.shape[0] == 1:
                 W = np.vstack([W, W + [1.0, 0, 0, 0]])
-            self._path = PiecewisePolynomial.FirstOrderHold(W[:, 0], W[:, 1:].T)
+            if person.profile == "linear":
+                self._path = PiecewisePolynomial.FirstOrderHold(W[:, 0], W[:, 1:].T)
+            elif person.profile == "min_jerk":
+                self._path = _min_jerk_path(W)
+            else:
+                raise ValueError(f"disturbances.person.profile: '{person.profile}' is not "
+                                 "one of 'linear', 'min_jerk'")
+            self._waypoints = W
             self._path_rate = self._path.derivative(1)
             self._path_end = W[-1, 0]
         self._x = self.DeclareVectorInputPort("plant_state", sim.plant.num_multibody_states())
         self._anchor = self.DeclareAbstractState(AbstractValue.Make(np.full(3, np.nan)))
+        if not person.max_lead > 0:
+            raise ValueError(f"disturbances.person.max_lead: {person.max_lead} must be > 0")
+        # The path's own time (it lags the clock while the person waits) and the time
+        # it was last updated.
+        self._path_clock = self.DeclareAbstractState(AbstractValue.Make(np.full(2, np.nan)))
         if person.enabled:
             self.DeclarePeriodicUnrestrictedUpdateEvent(1e-3, 0.0, self._Latch)
         self.DeclareAbstractOutputPort(
@@ -99,9 +140,46 @@ class Disturbances(LeafSystem):
         return p, v
 
     def _Latch(self, context, state):
+        t = context.get_time()
         anchor = context.get_abstract_state(self._anchor).get_value()
-        if np.isnan(anchor[0]) and context.get_time() >= self._config.person.start_time:
+        if np.isnan(anchor[0]) and t >= self._config.person.start_time:
             state.get_mutable_abstract_state(self._anchor).set_value(self._hand(context)[0])
+        if self._path is None:
+            return
+        state.get_mutable_abstract_state(self._path_clock).set_value(
+            np.array([self._clock(context), t]))
+
+    def _clock(self, context):
+        """The path's time now: the clock's before the path starts, then advancing at
+        the pace the target's lead allows since the last update (forward Euler)."""
+        t = context.get_time()
+        clock, t_update = context.get_abstract_state(self._path_clock).get_value()
+        if np.isnan(clock) or clock < self._path.start_time():
+            return t
+        return clock + (t - t_update) * self._pace(context, clock)
+
+    def _pace(self, context, clock):
+        """The path's rate (0..1): 1 while the target leads the hand by up to half of
+        max_lead, falling linearly to 0 at max_lead."""
+        lead_max = self._config.person.max_lead
+        anchor = context.get_abstract_state(self._anchor).get_value()
+        if not np.isfinite(lead_max) or np.isnan(anchor[0]):
+            return 1.0
+        # The lead is along the segment the target is on: a hand ahead of the target
+        # (it overshot, or the path has just reversed) never holds the person back.
+        k = int(np.clip(np.searchsorted(self._waypoints[:, 0], clock, side="right") - 1,
+                        0, len(self._waypoints) - 2))
+        direction = self._waypoints[k + 1, 1:] - self._waypoints[k, 1:]
+        n = np.linalg.norm(direction)
+        if n == 0.0:
+            return 1.0
+        target = self._path_point(anchor, clock)
+        lead = float((target - self._hand(context)[0]) @ direction) / n
+        return float(np.clip(2.0 - 2.0 * lead / lead_max, 0.0, 1.0))
+
+    def _path_point(self, anchor, clock):
+        offset = self._path.value(min(clock, self._path_end)).reshape(3)
+        return anchor + offset if self._config.person.relative else offset
 
     def _target(self, context):
         """(position, velocity) of the person's target, None before it is set."""
@@ -111,13 +189,14 @@ class Disturbances(LeafSystem):
             return None
         if self._path is None:
             return anchor, np.zeros(3)
-        t = context.get_time()
+        clock = self._clock(context)
         # value() holds the ends; the rate is zero outside the path (it would be the
         # end segments' slope).
-        moving = self._path.start_time() <= t < self._path_end
-        rate = self._path_rate.value(t).reshape(3) if moving else np.zeros(3)
-        offset = self._path.value(min(t, self._path_end)).reshape(3)
-        return (anchor + offset if person.relative else offset), rate
+        moving = self._path.start_time() <= clock < self._path_end
+        rate = np.zeros(3)
+        if moving:
+            rate = self._path_rate.value(clock).reshape(3) * self._pace(context, clock)
+        return self._path_point(anchor, clock), rate
 
     def _person_force(self, context):
         target = self._target(context)
