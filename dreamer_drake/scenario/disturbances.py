@@ -153,6 +153,8 @@ class Disturbances(LeafSystem):
         """The path's time now: the clock's before the path starts, then advancing at
         the pace the target's lead allows since the last update (forward Euler)."""
         t = context.get_time()
+        if not np.isfinite(self._config.person.max_lead):
+            return t  # exactly the clock (a sum of steps would differ by rounding)
         clock, t_update = context.get_abstract_state(self._path_clock).get_value()
         if np.isnan(clock) or clock < self._path.start_time():
             return t
