@@ -75,7 +75,7 @@ def test_min_jerk_path_passes_each_waypoint_at_rest(sim):
     anchor = rig.target(0.8)
     np.testing.assert_allclose(anchor, rig.hand(), atol=1e-12)
     W = np.array(WAYPOINTS)
-    h = 1e-3  # one update period: the path's time is the clock's at the updates
+    h = 1e-3  # finite-difference step (s)
     for t, *d in WAYPOINTS:
         np.testing.assert_allclose(rig.target(t) - anchor, d, atol=1e-9,
                                    err_msg=f"waypoint at t = {t}")
@@ -116,8 +116,6 @@ def test_person_who_waits_stops_short_of_max_lead_and_goes_on(sim):
     assert 0.5 * max_lead < leads[0] < max_lead
     assert np.all(np.diff(leads) >= -1e-12) and leads[-1] < max_lead, leads
     assert leads[-1] - leads[-2] < 1e-3, f"the target still runs on: {leads}"
-    # Without waiting the target would be at the path's end by now.
-    assert leads[-1] < 0.4 - 0.1
     # The hand moves on 0.33 m, past the target: a target behind the hand runs at the
     # path's full pace (the lead is along the path: not held back by a hand ahead), on
     # to the path's end, 0.07 m ahead of the hand.

@@ -34,9 +34,9 @@ class PersonConfig:
     profile: str = "linear"
     # A person who waits for the robot: the target's progress along the path slows
     # when it leads the hand (along the path's current segment) by more than half this
-    # distance and stops at it (m; .inf:
-    # the path runs on the clock whatever the robot does, the target running away from
-    # a stalled robot and the spring's force growing to max_force).
+    # distance and stops at it (m; .inf: the path runs on the clock whatever the robot
+    # does, the target running away from a stalled robot and the spring's force
+    # growing to max_force).
     max_lead: float = float("inf")
     # The target is the hand's position at `start_time` plus the waypoint offsets, if
     # `relative` (then waypoints give displacements [t, dx, dy, dz]).
@@ -71,8 +71,8 @@ def _min_jerk_path(W) -> PiecewisePolynomial:
         d = x[i + 1] - x[i]
         # x(t) = x_i + d (10 u^3 - 15 u^4 + 6 u^5), u = (t - t_i) / T, as a polynomial in
         # (t - t_i): coefficients of powers 0..5.
-        c = [0.0, 0.0, 0.0, 10 / T**3, -15 / T**4, 6 / T**5]
-        polys.append(np.array([[Polynomial([x[i][k]] + [d[k] * cp for cp in c[1:]])]
+        polys.append(np.array([[Polynomial([x[i][k], 0.0, 0.0, 10 * d[k] / T**3,
+                                            -15 * d[k] / T**4, 6 * d[k] / T**5])]
                                for k in range(3)]))
     return PiecewisePolynomial(polys, list(breaks))
 
