@@ -27,6 +27,8 @@ import time
 import numpy as np
 
 from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.controller.contact_force_level import (
+    ContactForceLevel, ContactForceLevelConfig)
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuard, JointLimitGuardConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevel, JointLimitLevelConfig
 from dreamer_drake.controller.posture_law import (
@@ -70,6 +72,10 @@ class ControlStatus:
     joint_limit_guard: tuple = ()
     # Joints whose acceleration the joint-limit level saturated this tick (names).
     joint_limits_saturated: tuple = ()
+    # The wheel force bounds the contact-force level held this tick, e.g.
+    # 'wheel_1.normal' (the least load), 'wheel_2.traction' (the friction
+    # cone).
+    contact_bounds_held: tuple = ()
     passes: int = 1  # hierarchy passes this tick (joint_limit_level.py)
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
@@ -134,10 +140,12 @@ class WholeBodyControl:
                  joint_limit_guard: JointLimitGuardConfig | None = None,
                  slip_damping: float = DEFAULT_SLIP_DAMPING,
                  joint_limits: JointLimitLevelConfig | None = None,
+                 contact_forces: ContactForceLevelConfig | None = None,
                  hand_force_observer: HandForceObserverConfig | None = None):
         self.model = model
         self.hand_force = HandForceObserver(model, hand_force_observer)
         self.joint_limit_level = JointLimitLevel(model, joint_limits)
+        self.contact_force_level = ContactForceLevel(contact_forces)
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.traction = TractionControl(model)
         self.slip_damping = slip_damping  # N m s/rad on a wheel's slip (traction_control.py)
@@ -240,8 +248,8 @@ class WholeBodyControl:
         tick = TickData(m, m.context, t, v, rows.kinematics,
                         np.zeros(3) if hand_force is None else hand_force)
         result = self._Hierarchy(tick, dyn, skill, memory, None)
-        if self.joint_limit_level.enabled:
-            result = self._SaturateJointLimits(q, v, tick, dyn, skill, memory, result)
+        if self.joint_limit_level.enabled or self.contact_force_level.enabled:
+            result = self._ActiveSet(q, v, tick, dyn, rows, skill, memory, result)
         if timing is not None:
             t2 = time.perf_counter()
         if hand_force is not None:
@@ -282,8 +290,11 @@ class WholeBodyControl:
         return result
 
     def _Hierarchy(self, tick, dyn, skill, memory, saturated) -> ControlResult:
-        """One pass of Algorithm 1 over the skill's levels, below the saturated joints'
-        level (joint_limit_level.py) when `saturated` (J, qdd) is given."""
+        """One pass of Algorithm 1 over the skill's levels, below the saturated rows'
+        level when `saturated` (G, r) is given: rows G phi* tau = r in the levels'
+        torque-space form (xdd = G phi* tau + a), the joints held at their acceleration
+        bound (joint_limit_level.py) and the wheels at their least load
+        (contact_force_level.py)."""
         timing = self.timing
         if timing is not None:
             t2 = time.perf_counter()
@@ -296,13 +307,12 @@ class WholeBodyControl:
         tau_bias = np.zeros(self._nu)
         result = ControlResult(tau, ControlStatus(t=tick.t), dyn)
         if saturated is not None:
-            # The saturated joints' accelerations prescribed, drift and all compensated;
+            # The saturated rows prescribed (G phi* tau = r), drift and all compensated;
             # the levels below treat the whole of it as bias (it is not a feedback a
             # compliant level should yield to).
-            J, u = saturated
-            G = J @ UNbar
+            G, r = saturated
             Lambda, _ = pinv_psd(G @ phi @ G.T)
-            tau = G.T @ (Lambda @ (u - J @ dyn.qdd0))
+            tau = G.T @ (Lambda @ r)
             tau_bias = tau.copy()
             result.saturation_torque = tau
             N_star = N_star - (phi @ G.T @ Lambda) @ G
@@ -386,25 +396,44 @@ class WholeBodyControl:
         result.tau = tau
         return result
 
-    def _SaturateJointLimits(self, q, v, tick, dyn, skill, memory, result):
-        """Saturation in the null space (joint_limit_level.py): re-run the hierarchy
-        with the joints it drives past their acceleration bound prescribed at it."""
-        jl = self.joint_limit_level
-        bounds = jl.Bounds(q, v)
-        saturated = {}
+    def _ActiveSet(self, q, v, tick, dyn, rows, skill, memory, result):
+        """Saturation in the null space: re-run the hierarchy with the joints it drives
+        past their acceleration bound (joint_limit_level.py) and the wheels it leaves
+        pressing less than their least load (contact_force_level.py) prescribed at the
+        bound, until none is past it. The active set starts empty every tick."""
+        jl, cf = self.joint_limit_level, self.contact_force_level
+        bounds = jl.Bounds(q, v) if jl.enabled else None
+        max_passes = max(jl.config.max_passes if jl.enabled else 1,
+                         cf.config.max_passes if cf.enabled else 1)
+        joints, wheels = {}, {}
         # The posture law's filters advance once per tick: every pass starts from the
         # memory as the tick found it (Update replaces its arrays, a shallow copy keeps
         # them).
         start = {k: copy.copy(h) for k, h in memory.projectors.items()}
-        for n in range(1, jl.config.max_passes):
-            new = jl.Violations(dyn.Accelerations(result.tau), bounds, saturated)
-            if not new:
+        for n in range(1, max_passes):
+            new_joints = jl.Violations(dyn.Accelerations(result.tau), bounds, joints) \
+                if jl.enabled and n < jl.config.max_passes else {}
+            new_wheels = cf.Violations(dyn.ConstraintForces(result.tau), rows.names, wheels) \
+                if cf.enabled and n < cf.config.max_passes else {}
+            if not new_joints and not new_wheels:
                 break
-            saturated.update(new)
+            joints.update(new_joints)
+            wheels.update(new_wheels)
+            G, r = [], []
+            if joints:
+                J, qdd = jl.Rows(self.model.nv, joints)
+                G.append(J @ dyn.UNbar)
+                r.append(qdd - J @ dyn.qdd0)
+            if wheels:
+                G_c, r_c = cf.Rows(dyn, wheels)
+                G.append(G_c)
+                r.append(r_c)
             memory.projectors = {k: copy.copy(h) for k, h in start.items()}
-            result = self._Hierarchy(tick, dyn, skill, memory, jl.Rows(self.model.nv, saturated))
+            result = self._Hierarchy(tick, dyn, skill, memory,
+                                     (np.vstack(G), np.concatenate(r)))
             result.status.passes = n + 1
-        result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(saturated))
+        result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
+        result.status.contact_bounds_held = cf.Names(wheels)
         return result
 
     def _PostureTorque(self, task, kin, tick, skill, memory, U_r, J_star, Lambda,

@@ -27,52 +27,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
-from dreamer_drake.controller.controller_system import ControllerSystem
 from dreamer_drake.hardware.hardware_interface import HardwareInterface, HardwareInterfaceConfig
 from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig, SimulatedRobotLcm
 from dreamer_drake.model import ControlModel
-from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
-from dreamer_drake.robot.simulated_robot import SimulatedRobot
 from dreamer_drake.scenario.metrics import compute_metrics
 from dreamer_drake.scenario.metrics_probe import SIGNAL
 from dreamer_drake.scenario.run import (
-    FALL_TILT_DEG, AddScenarioSystems, GroundTouchDetector, make_skills)
-
-# make_robot and make_controller repeat scenario/run.py's build() (which does not
-# expose them); tests/test_lcm_loopback.py fails when the two drift apart (the loop
-# must reproduce run.py's trajectory to the bit).
-def make_robot(scenario) -> SimulatedRobot:
-    """The scenario's simulated robot, as scenario/run.py builds it."""
-    return SimulatedRobot(SimulatedPlantConfig(plant=scenario.plant, rollers=scenario.rollers,
-                                               terrain=scenario.terrain),
-                          sensor_config=scenario.sensors)
-
-
-def terrain_map_for(scenario, terrain=None):
-    """The estimator's terrain map as run.py gives it (None: base plane); terrain: the
-    simulated robot's (robot.sim.terrain), else one is made from the scenario (the
-    controller process has no simulated robot: the map is the scenario's terrain)."""
-    if not scenario.estimator_terrain_map or scenario.terrain.kind == "tilt":
-        return None
-    if terrain is None:
-        from dreamer_drake.model.terrain import Terrain
-        terrain = Terrain(scenario.terrain)
-    return terrain
-
-
-def make_controller(scenario, model, skills, terrain_map=None) -> ControllerSystem:
-    """The scenario's controller system, as scenario/run.py builds it."""
-    pose = scenario.initial_pose
-    return ControllerSystem(
-        model, skills, initial_skill=scenario.initial_skill,
-        period=scenario.controller_period, safety=scenario.safety,
-        state_source=scenario.state_source, estimator_config=scenario.estimator,
-        terrain_map=terrain_map, joint_limit_guard=scenario.joint_limit_guard,
-        joint_limits=scenario.joint_limits,
-        hand_force_observer=scenario.hand_force_observer,
-        upper_body_enabled=scenario.upper_body_enabled, base_enabled=scenario.base_enabled,
-        initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg)))
-
+    FALL_TILT_DEG, AddScenarioSystems, GroundTouchDetector, make_controller, make_robot,
+    make_skills, terrain_map_for)
 
 def hardware_config_for(scenario, **overrides) -> HardwareInterfaceConfig:
     """The decoder ticks with the estimator, the commands go out with the controller."""

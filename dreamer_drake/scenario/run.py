@@ -107,28 +107,49 @@ def AddScenarioSystems(builder, scenario, robot, controller, model, skills, mesh
                 signal_log=signal_log, torque_log=torque_log)
 
 
-def build(scenario, meshcat=None):
-    """The scenario's diagram; returns (diagram, parts) with the systems by name."""
-    scenario.Validate()
-    builder = DiagramBuilder()
-    robot = builder.AddNamedSystem("simulated_robot", SimulatedRobot(SimulatedPlantConfig(
-        plant=scenario.plant, rollers=scenario.rollers, terrain=scenario.terrain),
-        sensor_config=scenario.sensors))
-    terrain_map = robot.sim.terrain if (scenario.estimator_terrain_map and
-                                        scenario.terrain.kind != "tilt") else None
-    model = ControlModel()
+def make_robot(scenario) -> SimulatedRobot:
+    """The scenario's simulated robot (build() and the LCM loop, hardware/loopback.py)."""
+    return SimulatedRobot(SimulatedPlantConfig(plant=scenario.plant, rollers=scenario.rollers,
+                                               terrain=scenario.terrain),
+                          sensor_config=scenario.sensors)
+
+
+def terrain_map_for(scenario, terrain=None):
+    """The estimator's terrain map (None: the base's plane under every wheel); terrain:
+    the simulated robot's (robot.sim.terrain), else one is made from the scenario (a
+    controller process has no simulated robot: the map is the scenario's terrain)."""
+    if not scenario.estimator_terrain_map or scenario.terrain.kind == "tilt":
+        return None
+    if terrain is None:
+        from dreamer_drake.model.terrain import Terrain
+        terrain = Terrain(scenario.terrain)
+    return terrain
+
+
+def make_controller(scenario, model, skills, terrain_map=None) -> ControllerSystem:
+    """The scenario's controller system (build(), the LCM loop and the controller
+    process: one definition, so the three run the same controller)."""
     pose = scenario.initial_pose
-    skills = make_skills(scenario)
-    controller = builder.AddNamedSystem("controller_system", ControllerSystem(
+    return ControllerSystem(
         model, skills, initial_skill=scenario.initial_skill,
         period=scenario.controller_period, safety=scenario.safety,
         state_source=scenario.state_source, estimator_config=scenario.estimator,
         terrain_map=terrain_map, joint_limit_guard=scenario.joint_limit_guard,
-        joint_limits=scenario.joint_limits,
+        joint_limits=scenario.joint_limits, contact_forces=scenario.contact_forces,
         hand_force_observer=scenario.hand_force_observer,
-        upper_body_enabled=scenario.upper_body_enabled,
-        base_enabled=scenario.base_enabled,
-        initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg))))
+        upper_body_enabled=scenario.upper_body_enabled, base_enabled=scenario.base_enabled,
+        initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg)))
+
+
+def build(scenario, meshcat=None):
+    """The scenario's diagram; returns (diagram, parts) with the systems by name."""
+    scenario.Validate()
+    builder = DiagramBuilder()
+    robot = builder.AddNamedSystem("simulated_robot", make_robot(scenario))
+    model = ControlModel()
+    skills = make_skills(scenario)
+    controller = builder.AddNamedSystem("controller_system", make_controller(
+        scenario, model, skills, terrain_map_for(scenario, robot.sim.terrain)))
     if scenario.state_source == "estimator":
         builder.Connect(robot.GetOutputPort("sensor_bundle"),
                         controller.GetInputPort("sensor_bundle"))

@@ -17,6 +17,7 @@ from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
+from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.estimator.estimator import EstimatorConfig
@@ -84,6 +85,10 @@ class Scenario:
     # The joint position limits inside the hierarchy (saturation in the null space;
     # controller/joint_limit_level.py). Off by default.
     joint_limits: JointLimitLevelConfig = field(default_factory=JointLimitLevelConfig)
+    # Unilateral wheel contacts inside the hierarchy: each wheel's load held at a least
+    # value, its traction in a friction cone (controller/contact_force_level.py). Off
+    # by default.
+    contact_forces: ContactForceLevelConfig = field(default_factory=ContactForceLevelConfig)
     # The external force at the hand estimated from the model's dynamics and put into
     # the controller's model (dynamics/hand_force_observer.py). Off by default.
     hand_force_observer: HandForceObserverConfig = field(
@@ -112,6 +117,7 @@ class Scenario:
         self.estimator.Validate(f"{where}.estimator")
         self.joint_limit_guard.Validate(f"{where}.joint_limit_guard")
         self.joint_limits.Validate(f"{where}.joint_limits")
+        self.contact_forces.Validate(f"{where}.contact_forces")
         self.hand_force_observer.Validate(f"{where}.hand_force_observer")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
