@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
+from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.controller.paper_skills import (
@@ -57,6 +58,21 @@ def _joint_limit_level_figures(model, ticks):
                                  joint_limits=JointLimitLevelConfig(enabled=True))
     passes = [on.Compute(q, v, FLAT, paper_skill(), 0.0).status.passes for q, v in states]
     result.update(states_saturated_fraction=float(np.mean(np.array(passes) > 1)),
+                  passes_mean=float(np.mean(passes)))
+    return result
+
+
+def _contact_force_level_figures(model, ticks):
+    """Tick time with the contact-force level off and on (least load 50 N, friction
+    0.6), on the same states in range (on many of them the plain hierarchy leaves a
+    wheel light or pulled on)."""
+    states = _states_in_range(model, 50)
+    config = ContactForceLevelConfig(enabled=True, min_normal_force=50.0, friction=0.6)
+    result, on = _off_on_figures(model, states, ticks, contact_forces=config)
+    held = [len(on.Compute(q, v, FLAT, paper_skill(), 0.0).status.contact_bounds_held)
+            for q, v in states]
+    passes = [on.Compute(q, v, FLAT, paper_skill(), 0.0).status.passes for q, v in states]
+    result.update(states_held_fraction=float(np.mean(np.array(held) > 0)),
                   passes_mean=float(np.mean(passes)))
     return result
 
@@ -231,6 +247,7 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
                               str(model26.nv): {"median_us": float(np.median(us26)),
                                                 "p99_us": float(np.percentile(us26, 99))}}
     result["joint_limit_level"] = _joint_limit_level_figures(model, max(200, ticks // 4))
+    result["contact_force_level"] = _contact_force_level_figures(model, max(200, ticks // 4))
     result["hand_force_observer"] = _hand_force_observer_figures(model, max(200, ticks // 4))
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
@@ -281,6 +298,13 @@ def _print(r):
               f"{100 * jl['states_saturated_fraction']:.0f} % of the states saturate a joint, "
               f"{jl['passes_mean']:.2f} passes on average): median {jl['median_us_off']:.0f} us "
               f"off, {jl['median_us_on']:.0f} us on (p99 {jl['p99_us_on']:.0f})")
+    cf = r.get("contact_force_level")
+    if cf:
+        print(f"contact-force level (paper skill, joints anywhere in range, least load 50 N, "
+              f"friction 0.6; {100 * cf['states_held_fraction']:.0f} % of the states hold a "
+              f"bound, {cf['passes_mean']:.2f} passes on average): median "
+              f"{cf['median_us_off']:.0f} us off, {cf['median_us_on']:.0f} us on "
+              f"(p99 {cf['p99_us_on']:.0f})")
     ho = r.get("hand_force_observer")
     if ho:
         print(f"hand force observer (paper skill): median {ho['median_us_off']:.0f} us off, "

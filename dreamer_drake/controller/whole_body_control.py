@@ -12,6 +12,10 @@ for each level k (task Jacobian J_k, drift a_k = J_k qdd0 + J̇_k v):
 tau = sum_k tau_k compensates gravity, Coriolis and the constraint terms in every
 task direction, and the torques of the levels above.
 
+Above the skill's levels, inside the hierarchy and off by default: the joint-limit
+level (joint_limit_level.py) and the contact-force level (contact_force_level.py),
+bounds held by a per-tick active set (_ActiveSet).
+
 On top of the hierarchy, outside it: the joint-limit guard (joint_limit_guard.py, off
 by default) and the traction control (traction_control.py, slip_damping), first in
 priority for the torque limiter (torque_limits.py).
@@ -76,7 +80,7 @@ class ControlStatus:
     # 'wheel_1.normal' (the least load), 'wheel_2.traction' (the friction
     # cone).
     contact_bounds_held: tuple = ()
-    passes: int = 1  # hierarchy passes this tick (joint_limit_level.py)
+    passes: int = 1  # hierarchy passes this tick (the active set of _ActiveSet)
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
     wheel_slip: tuple = ()
@@ -292,9 +296,8 @@ class WholeBodyControl:
     def _Hierarchy(self, tick, dyn, skill, memory, saturated) -> ControlResult:
         """One pass of Algorithm 1 over the skill's levels, below the saturated rows'
         level when `saturated` (G, r) is given: rows G phi* tau = r in the levels'
-        torque-space form (xdd = G phi* tau + a), the joints held at their acceleration
-        bound (joint_limit_level.py) and the wheels at their least load
-        (contact_force_level.py)."""
+        torque-space form (xdd = G phi* tau + a): the joints held at their acceleration
+        bound (joint_limit_level.py), the wheel forces at theirs (contact_force_level.py)."""
         timing = self.timing
         if timing is not None:
             t2 = time.perf_counter()
@@ -398,14 +401,14 @@ class WholeBodyControl:
 
     def _ActiveSet(self, q, v, tick, dyn, rows, skill, memory, result):
         """Saturation in the null space: re-run the hierarchy with the joints it drives
-        past their acceleration bound (joint_limit_level.py) and the wheels it leaves
-        pressing less than their least load (contact_force_level.py) prescribed at the
-        bound, until none is past it. The active set starts empty every tick."""
+        past their acceleration bound (joint_limit_level.py) and the wheel forces it puts
+        past their bounds (least load, friction cone: contact_force_level.py) prescribed
+        at the bound, until none is past it. The active set starts empty every tick."""
         jl, cf = self.joint_limit_level, self.contact_force_level
         bounds = jl.Bounds(q, v) if jl.enabled else None
         max_passes = max(jl.config.max_passes if jl.enabled else 1,
                          cf.config.max_passes if cf.enabled else 1)
-        joints, wheels = {}, {}
+        joints, contacts = {}, {}
         # The posture law's filters advance once per tick: every pass starts from the
         # memory as the tick found it (Update replaces its arrays, a shallow copy keeps
         # them).
@@ -413,19 +416,20 @@ class WholeBodyControl:
         for n in range(1, max_passes):
             new_joints = jl.Violations(dyn.Accelerations(result.tau), bounds, joints) \
                 if jl.enabled and n < jl.config.max_passes else {}
-            new_wheels = cf.Violations(dyn.ConstraintForces(result.tau), rows.names, wheels) \
+            new_contacts = cf.Violations(dyn.ConstraintForces(result.tau), rows.names,
+                                        contacts) \
                 if cf.enabled and n < cf.config.max_passes else {}
-            if not new_joints and not new_wheels:
+            if not new_joints and not new_contacts:
                 break
             joints.update(new_joints)
-            wheels.update(new_wheels)
+            contacts.update(new_contacts)
             G, r = [], []
             if joints:
                 J, qdd = jl.Rows(self.model.nv, joints)
                 G.append(J @ dyn.UNbar)
                 r.append(qdd - J @ dyn.qdd0)
-            if wheels:
-                G_c, r_c = cf.Rows(dyn, wheels)
+            if contacts:
+                G_c, r_c = cf.Rows(dyn, contacts)
                 G.append(G_c)
                 r.append(r_c)
             memory.projectors = {k: copy.copy(h) for k, h in start.items()}
@@ -433,7 +437,7 @@ class WholeBodyControl:
                                      (np.vstack(G), np.concatenate(r)))
             result.status.passes = n + 1
         result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
-        result.status.contact_bounds_held = cf.Names(wheels)
+        result.status.contact_bounds_held = cf.Names(contacts)
         return result
 
     def _PostureTorque(self, task, kin, tick, skill, memory, U_r, J_star, Lambda,
