@@ -109,6 +109,9 @@ class ControlResult:
     level_torques: list = field(default_factory=list)
     commands: list = field(default_factory=list)  # u_k per level
     jacobians: list = field(default_factory=list)  # J_k per level
+    # Per level, its tasks' TaskKinematics (a function of the state only: the active
+    # set's later passes reuse them).
+    kinematics: list = field(default_factory=list)
     drifts: list = field(default_factory=list)  # J̇_k v per level
     # The torque of the saturated joints' level (joint_limit_level.py), None: no joint
     # saturated. Part of tau; first in priority for the torque limiter.
@@ -293,11 +296,13 @@ class WholeBodyControl:
             timing["torque_limits"] = time.perf_counter() - t2
         return result
 
-    def _Hierarchy(self, tick, dyn, skill, memory, saturated) -> ControlResult:
+    def _Hierarchy(self, tick, dyn, skill, memory, saturated, kinematics=None) -> ControlResult:
         """One pass of Algorithm 1 over the skill's levels, below the saturated rows'
         level when `saturated` (G, r) is given: rows G phi* tau = r in the levels'
         torque-space form (xdd = G phi* tau + a): the joints held at their acceleration
-        bound (joint_limit_level.py), the wheel forces at theirs (contact_force_level.py)."""
+        bound (joint_limit_level.py), the wheel forces at theirs (contact_force_level.py).
+        kinematics: the tasks' kinematics of an earlier pass of this tick
+        (ControlResult.kinematics), else they are evaluated."""
         timing = self.timing
         if timing is not None:
             t2 = time.perf_counter()
@@ -319,8 +324,10 @@ class WholeBodyControl:
             tau_bias = tau.copy()
             result.saturation_torque = tau
             N_star = N_star - (phi @ G.T @ Lambda) @ G
-        for level in skill.levels:
-            kins = [task.Kinematics(tick) for task in level.tasks]
+        for k_level, level in enumerate(skill.levels):
+            kins = kinematics[k_level] if kinematics is not None else \
+                [task.Kinematics(tick) for task in level.tasks]
+            result.kinematics.append(kins)
             J = np.vstack([k.J for k in kins])
             Jdot_v = np.concatenate([k.Jdot_v for k in kins])
             a = J @ dyn.qdd0 + Jdot_v
@@ -434,7 +441,7 @@ class WholeBodyControl:
                 r.append(r_c)
             memory.projectors = {k: copy.copy(h) for k, h in start.items()}
             result = self._Hierarchy(tick, dyn, skill, memory,
-                                     (np.vstack(G), np.concatenate(r)))
+                                     (np.vstack(G), np.concatenate(r)), result.kinematics)
             result.status.passes = n + 1
         result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
         result.status.contact_bounds_held = cf.Names(contacts)
