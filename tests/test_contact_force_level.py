@@ -167,3 +167,21 @@ def test_config_errors_name_the_field():
                          ("friction", "0.0"), ("max_passes", "0")]:
         with pytest.raises(ValueError, match=f"contact_forces.{field}"):
             apply_overrides(Scenario(), [f"contact_forces.{field}={value}"])
+
+
+def test_the_scenario_field_reaches_the_controller_and_the_metric():
+    """End to end: scenario -> controller -> status -> probe -> metrics. A least load over
+    a third of the weight (70 kg: 230 N a wheel standing) holds a bound on every tick
+    once the upper body is on (hold skill from the start, hand_rectangle's timeline);
+    with the level off it never acts."""
+    from dreamer_drake.scenario.run import run
+    fractions = {}
+    for enabled in (False, True):
+        s = apply_overrides(Scenario(), [
+            "duration=0.6", "state_source=true_state", "upper_body_enabled=true",
+            f"contact_forces.enabled={str(enabled).lower()}",
+            "contact_forces.min_normal_force=300.0"])
+        m = run(scenario=s, progress=False).metrics
+        fractions[enabled] = m["contact_bound_fraction"]
+    assert fractions[False] == 0.0
+    assert fractions[True] > 0.95, fractions

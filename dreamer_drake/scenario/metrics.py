@@ -91,6 +91,10 @@ def compute_metrics(scenario, terrain, t, y, tau, *, sim_time, wall_time, fell, 
     m["wheel_slip_fraction"] = float(np.mean(slip > 0.05)) if slip.size else None
     sat = y[S["saturated"]]
     m["torque_saturation_fraction"] = float(np.mean(sat[np.isfinite(sat)])) if sat.size else None
+    held = y[S["contact_bounds_held"]]
+    held = held[np.isfinite(held)]
+    # How often the contact-force level acted (0 while it is off).
+    m["contact_bound_fraction"] = float(np.mean(held > 0)) if held.size else None
     m["tilt_max_deg"] = _max(y[S["tilt_deg"]])
     m["push_responses"] = push_responses(scenario, t, hand_err)
     if scenario.metrics:

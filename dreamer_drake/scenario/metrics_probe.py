@@ -19,7 +19,7 @@ SIGNALS = ("com_x", "com_y", "centroid_x", "centroid_y",
            "hand_base_goal_x", "hand_base_goal_y", "hand_base_goal_z",
            "base_x", "base_y", "base_z", "base_vx", "base_vy", "tilt_deg",
            "wheel_slip", "posture_error", "saturated", "status_valid", "base_yaw",
-           "hand_force_x", "hand_force_y", "hand_force_z")
+           "hand_force_x", "hand_force_y", "hand_force_z", "contact_bounds_held")
 SIGNAL = {name: k for k, name in enumerate(SIGNALS)}
 
 
@@ -83,4 +83,6 @@ class MetricsProbe(LeafSystem):
         y[26] = math.atan2(R[1, 0], R[0, 0])
         if status.hand_force:  # the controller's estimate (hand_force_observer.py)
             y[27:30] = status.hand_force
+        # The number of wheel force bounds the contact-force level held.
+        y[30] = float(len(status.contact_bounds_held))
         output.SetFromVector(y)

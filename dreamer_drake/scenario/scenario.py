@@ -31,7 +31,7 @@ METRIC_NAMES = ("fell", "sim_time_s", "wall_time_s", "realtime_factor", "com_err
                 "com_error_rms_m", "hand_error_max_m", "hand_error_rms_m",
                 "hand_base_error_max_m", "posture_error_final_rad", "distance_climbed_m",
                 "base_speed_max_mps", "wheel_slip_max_mps", "wheel_slip_fraction",
-                "torque_saturation_fraction", "push_responses")
+                "torque_saturation_fraction", "contact_bound_fraction", "push_responses")
 
 
 @dataclass
