@@ -162,6 +162,30 @@ def test_the_traction_is_kept_inside_the_friction_cone(model):
     assert on_edge >= 3
 
 
+def test_a_bound_the_motors_cannot_hold_is_let_go(model):
+    """With the torque limits on, a bound whose held rows alone need more than the
+    motors give is not held (the skill's levels keep the torque); with
+    within_torque_limits false it is held and the limiter then clips."""
+    let_go = 0
+    for q, v, tau_plain, loads in states_with_a_light_wheel(model):
+        bound = max(float(loads.min()), 0.0) + 400.0
+        results = {}
+        for within in (True, False):
+            control = WholeBodyControl(model, contact_forces=ContactForceLevelConfig(
+                enabled=True, min_normal_force=bound, within_torque_limits=within))
+            results[within] = control.Compute(q, v, FLAT, kinesthetic())
+        r = results[True]
+        assert r.status.valid, r.status.fault
+        if r.saturation_torque is not None:
+            assert np.all(np.abs(r.saturation_torque) <= control.limits)
+        held_anyway = results[False]
+        if set(held_anyway.status.contact_bounds_held) - set(r.status.contact_bounds_held):
+            let_go += 1
+            assert np.any(np.abs(held_anyway.saturation_torque) > control.limits)
+        assert np.all(np.abs(r.tau) <= control.limits)
+    assert let_go >= 2
+
+
 def test_config_errors_name_the_field():
     for field, value in [("min_normal_force", "-1.0"), ("min_normal_force", ".nan"),
                          ("friction", "0.0"), ("max_passes", "0")]:
@@ -170,17 +194,17 @@ def test_config_errors_name_the_field():
 
 
 def test_the_scenario_field_reaches_the_controller_and_the_metric():
-    """End to end: scenario -> controller -> status -> probe -> metrics. A least load over
-    a third of the weight (70 kg: 230 N a wheel standing) holds a bound on every tick
-    once the upper body is on (hold skill from the start, hand_rectangle's timeline);
-    with the level off it never acts."""
+    """End to end: scenario -> controller -> status -> probe -> metrics. Standing (hold
+    skill, upper body on) the wheels carry 246, 222 and 223 N; a least load of 235 N
+    holds a bound on almost every tick (the motors can give it); with the level off
+    it never acts."""
     from dreamer_drake.scenario.run import run
     fractions = {}
     for enabled in (False, True):
         s = apply_overrides(Scenario(), [
             "duration=0.6", "state_source=true_state", "upper_body_enabled=true",
             f"contact_forces.enabled={str(enabled).lower()}",
-            "contact_forces.min_normal_force=300.0"])
+            "contact_forces.min_normal_force=235.0"])
         m = run(scenario=s, progress=False).metrics
         fractions[enabled] = m["contact_bound_fraction"]
     assert fractions[False] == 0.0

@@ -25,6 +25,12 @@ motion (12 motors drive the 12 constrained degrees of freedom, so no torque chan
 wheel's load without changing the motion): the tasks whose motion needed the adhesion
 lose that part of it, at their priority.
 
+The motors' limits: the torque limiter (torque_limits.py) gives the held rows first
+priority, so rows that alone need more than a motor gives leave nothing for the
+skill's levels (measured at the hip's stop on the 16 deg ramp: every level scaled to
+0). With within_torque_limits a bound whose rows would need that is let go for the
+tick instead, and the bounds held before it stay.
+
 In the hierarchy's torque-space form (whole_body_control.py) a level is a map G with
 xdd = G phi* tau + a; the force rows are L tau, so G = L phi*^-1 (phi* is invertible with
 all seven constraints on). Where phi* is singular (a constraint switched off), G = L
@@ -52,6 +58,9 @@ class ContactForceLevelConfig:
     # x N_i); take it under the terrain's, the model knows neither the rollers' slip
     # nor the terrain. .inf: the traction is not bounded.
     friction: float = math.inf
+    # Hold a bound only where the motors can: a bound whose rows alone need more than
+    # the torque limits is let go for the tick (the bounds held before it stay).
+    within_torque_limits: bool = True
     # Hierarchy passes per tick at most (the first without any bound held). A bound
     # still violated after the last pass is left as the hierarchy gave it.
     max_passes: int = 4

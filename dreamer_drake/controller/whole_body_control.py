@@ -420,32 +420,48 @@ class WholeBodyControl:
         # memory as the tick found it (Update replaces its arrays, a shallow copy keeps
         # them).
         start = {k: copy.copy(h) for k, h in memory.projectors.items()}
+        contacts_open = cf.enabled
         for n in range(1, max_passes):
             new_joints = jl.Violations(dyn.Accelerations(result.tau), bounds, joints) \
                 if jl.enabled and n < jl.config.max_passes else {}
             new_contacts = cf.Violations(dyn.ConstraintForces(result.tau), rows.names,
                                         contacts) \
-                if cf.enabled and n < cf.config.max_passes else {}
+                if contacts_open and n < cf.config.max_passes else {}
             if not new_joints and not new_contacts:
                 break
             joints.update(new_joints)
-            contacts.update(new_contacts)
-            G, r = [], []
-            if joints:
-                J, qdd = jl.Rows(self.model.nv, joints)
-                G.append(J @ dyn.UNbar)
-                r.append(qdd - J @ dyn.qdd0)
-            if contacts:
-                G_c, r_c = cf.Rows(dyn, contacts)
-                G.append(G_c)
-                r.append(r_c)
-            memory.projectors = {k: copy.copy(h) for k, h in start.items()}
-            result = self._Hierarchy(tick, dyn, skill, memory,
-                                     (np.vstack(G), np.concatenate(r)), result.kinematics)
+            previous = result
+            trial = {**contacts, **new_contacts}
+            result = self._HeldPass(tick, dyn, skill, memory, start, joints, trial,
+                                    result.kinematics)
+            if new_contacts and cf.config.within_torque_limits and self.apply_torque_limits and \
+                    np.any(np.abs(result.saturation_torque) > self.limits):
+                # The motors cannot hold these bounds: keep the ones held so far.
+                contacts_open = False
+                result = previous if not new_joints else self._HeldPass(
+                    tick, dyn, skill, memory, start, joints, contacts, result.kinematics)
+            else:
+                contacts = trial
             result.status.passes = n + 1
         result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
         result.status.contact_bounds_held = cf.Names(contacts)
         return result
+
+    def _HeldPass(self, tick, dyn, skill, memory, start, joints, contacts, kinematics):
+        """One hierarchy pass below the held joints' and contact bounds' rows."""
+        jl, cf = self.joint_limit_level, self.contact_force_level
+        G, r = [], []
+        if joints:
+            J, qdd = jl.Rows(self.model.nv, joints)
+            G.append(J @ dyn.UNbar)
+            r.append(qdd - J @ dyn.qdd0)
+        if contacts:
+            G_c, r_c = cf.Rows(dyn, contacts)
+            G.append(G_c)
+            r.append(r_c)
+        memory.projectors = {k: copy.copy(h) for k, h in start.items()}
+        saturated = (np.vstack(G), np.concatenate(r)) if G else None
+        return self._Hierarchy(tick, dyn, skill, memory, saturated, kinematics)
 
     def _PostureTorque(self, task, kin, tick, skill, memory, U_r, J_star, Lambda,
                        correction, N_star):
