@@ -421,6 +421,7 @@ class WholeBodyControl:
         # them).
         start = {k: copy.copy(h) for k, h in memory.projectors.items()}
         contacts_open = cf.enabled
+        passes = 1
         for n in range(1, max_passes):
             new_joints = jl.Violations(dyn.Accelerations(result.tau), bounds, joints) \
                 if jl.enabled and n < jl.config.max_passes else {}
@@ -430,19 +431,22 @@ class WholeBodyControl:
             if not new_joints and not new_contacts:
                 break
             joints.update(new_joints)
-            previous = result
             trial = {**contacts, **new_contacts}
-            result = self._HeldPass(tick, dyn, skill, memory, start, joints, trial,
-                                    result.kinematics)
-            if new_contacts and cf.config.within_torque_limits and self.apply_torque_limits and \
+            kinematics = result.kinematics
+            result = self._HeldPass(tick, dyn, skill, memory, start, joints, trial, kinematics)
+            passes += 1
+            limited = cf.config.within_torque_limits and self.apply_torque_limits
+            if new_contacts and limited and \
                     np.any(np.abs(result.saturation_torque) > self.limits):
-                # The motors cannot hold these bounds: keep the ones held so far.
+                # The motors cannot hold these bounds: keep the ones held so far (the
+                # pass is re-run so that the posture law's memory is that pass's).
                 contacts_open = False
-                result = previous if not new_joints else self._HeldPass(
-                    tick, dyn, skill, memory, start, joints, contacts, result.kinematics)
+                result = self._HeldPass(tick, dyn, skill, memory, start, joints, contacts,
+                                        kinematics)
+                passes += 1
             else:
                 contacts = trial
-            result.status.passes = n + 1
+            result.status.passes = passes
         result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
         result.status.contact_bounds_held = cf.Names(contacts)
         return result
