@@ -20,10 +20,10 @@ none along its axle):
     N_i >= min_normal_force,        |F_i| <= friction N_i.
 Per tick: run the hierarchy; where its torque puts a wheel past a bound, prescribe the
 bound (N_i = min_normal_force, or F_i = sign(F_i) friction N_i: both linear in lambda_c)
-in a level above all the skill's levels, and run the hierarchy again. The wheel's load then comes from the
-motion (12 motors drive the 12 constrained degrees of freedom, so no torque changes a
-wheel's load without changing the motion): the tasks whose motion needed the adhesion
-lose that part of it, at their priority.
+in a level above all the skill's levels, and run the hierarchy again. The wheel's load
+then comes from the motion (12 motors drive the 12 constrained degrees of freedom, so
+no torque changes a wheel's load without changing the motion): the tasks whose motion
+needed the adhesion lose that part of it, at their priority.
 
 The motors' limits: the torque limiter (torque_limits.py) gives the held rows first
 priority, so rows that alone need more than a motor gives leave nothing for the
