@@ -29,7 +29,8 @@ class ControllerSystem(Diagram):
                  safety: SafetyConfig | None = None, state_source="estimator",
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
                  initial_pose=None, terrain_map=None, joint_limit_guard=None,
-                 joint_limits=None, contact_forces=None, hand_force_observer=None):
+                 joint_limits=None, contact_forces=None,
+                 hand_force_observer=None):
         super().__init__()
         if state_source not in STATE_SOURCES:
             raise ValueError(f"state_source '{state_source}' unknown, allowed {list(STATE_SOURCES)}")
