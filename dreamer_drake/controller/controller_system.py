@@ -29,7 +29,7 @@ class ControllerSystem(Diagram):
                  safety: SafetyConfig | None = None, state_source="estimator",
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
                  initial_pose=None, terrain_map=None, joint_limit_guard=None,
-                 joint_limits=None, contact_forces=None,
+                 joint_limits=None, contact_forces=None, torque_limits=None,
                  hand_force_observer=None):
         super().__init__()
         if state_source not in STATE_SOURCES:
@@ -42,6 +42,7 @@ class ControllerSystem(Diagram):
                                                joint_limit_guard=joint_limit_guard,
                                                joint_limits=joint_limits,
                                                contact_forces=contact_forces,
+                                               torque_limits=torque_limits,
                                                hand_force_observer=hand_force_observer))
         self.fsm = b.AddNamedSystem("skill_fsm", SkillFSM(
             skills, initial_skill=initial_skill, period=period, safety=safety,

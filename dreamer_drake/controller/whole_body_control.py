@@ -13,8 +13,9 @@ tau = sum_k tau_k compensates gravity, Coriolis and the constraint terms in ever
 task direction, and the torques of the levels above.
 
 Above the skill's levels, inside the hierarchy and off by default: the joint-limit
-level (joint_limit_level.py) and the contact-force level (contact_force_level.py),
-bounds held by a per-tick active set (_ActiveSet).
+level (joint_limit_level.py), the contact-force level (contact_force_level.py) and the
+torque-limit level (torque_limit_level.py), bounds held by a per-tick active set
+(_ActiveSet).
 
 On top of the hierarchy, outside it: the joint-limit guard (joint_limit_guard.py, off
 by default) and the traction control (traction_control.py, slip_damping), first in
@@ -37,6 +38,8 @@ from dreamer_drake.controller.joint_limit_guard import JointLimitGuard, JointLim
 from dreamer_drake.controller.joint_limit_level import JointLimitLevel, JointLimitLevelConfig
 from dreamer_drake.controller.posture_law import (
     ProjectorHistory, weighted_posture_command)
+from dreamer_drake.controller.torque_limit_level import (
+    TorqueLimitLevel, TorqueLimitLevelConfig)
 from dreamer_drake.controller.torque_limits import limit_by_priority
 from dreamer_drake.controller.traction_control import TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
@@ -80,6 +83,8 @@ class ControlStatus:
     # 'wheel_1.normal' (the least load), 'wheel_2.traction' (the friction
     # cone).
     contact_bounds_held: tuple = ()
+    # Motors the torque-limit level held at their limit this tick (ACTUATED_JOINTS).
+    torque_limits_held: tuple = ()
     passes: int = 1  # hierarchy passes this tick (the active set of _ActiveSet)
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
@@ -148,16 +153,18 @@ class WholeBodyControl:
                  slip_damping: float = DEFAULT_SLIP_DAMPING,
                  joint_limits: JointLimitLevelConfig | None = None,
                  contact_forces: ContactForceLevelConfig | None = None,
+                 torque_limits: TorqueLimitLevelConfig | None = None,
                  hand_force_observer: HandForceObserverConfig | None = None):
         self.model = model
         self.hand_force = HandForceObserver(model, hand_force_observer)
         self.joint_limit_level = JointLimitLevel(model, joint_limits)
         self.contact_force_level = ContactForceLevel(contact_forces)
+        self.limits = model.indices.effort_limits.copy()
+        self.torque_limit_level = TorqueLimitLevel(self.limits, torque_limits)
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.traction = TractionControl(model)
         self.slip_damping = slip_damping  # N m s/rad on a wheel's slip (traction_control.py)
         self.constraints = MakeDreamerConstraints(model)
-        self.limits = model.indices.effort_limits.copy()
         self.wheel_damping = wheel_damping  # N m s/rad, used by the safe output
         self.projector_filter_tau = projector_filter_tau
         self.apply_torque_limits = apply_torque_limits
@@ -255,7 +262,8 @@ class WholeBodyControl:
         tick = TickData(m, m.context, t, v, rows.kinematics,
                         np.zeros(3) if hand_force is None else hand_force)
         result = self._Hierarchy(tick, dyn, skill, memory, None)
-        if self.joint_limit_level.enabled or self.contact_force_level.enabled:
+        if self.joint_limit_level.enabled or self.contact_force_level.enabled or \
+                self.torque_limit_level.enabled:
             result = self._ActiveSet(q, v, tick, dyn, rows, skill, memory, result)
         if timing is not None:
             t2 = time.perf_counter()
@@ -296,7 +304,8 @@ class WholeBodyControl:
             timing["torque_limits"] = time.perf_counter() - t2
         return result
 
-    def _Hierarchy(self, tick, dyn, skill, memory, saturated, kinematics=None) -> ControlResult:
+    def _Hierarchy(self, tick, dyn, skill, memory, saturated, kinematics=None,
+                   held_motors=None) -> ControlResult:
         """One pass of Algorithm 1 over the skill's levels, below the saturated rows'
         level when `saturated` (G, r) is given: rows G phi* tau = r in the levels'
         torque-space form (xdd = G phi* tau + a): the joints held at their acceleration
@@ -328,6 +337,17 @@ class WholeBodyControl:
             kins = kinematics[k_level] if kinematics is not None else \
                 [task.Kinematics(tick) for task in level.tasks]
             result.kinematics.append(kins)
+            tau_hold = None
+            if held_motors and k_level in held_motors:
+                # The motors this level drove past their limit, held there for it and
+                # the levels below (torque_limit_level.py): a level of its own.
+                G_m, r_m = TorqueLimitLevel.Rows(dyn, held_motors[k_level])
+                J_m = G_m @ N_star
+                Lambda_m, _ = pinv_psd(J_m @ phi @ J_m.T)
+                tau_hold = J_m.T @ (Lambda_m @ (r_m - G_m @ (phi @ tau)))
+                tau = tau + tau_hold
+                tau_bias = tau_bias + tau_hold
+                N_star = N_star - (phi @ J_m.T @ Lambda_m) @ J_m
             J = np.vstack([k.J for k in kins])
             Jdot_v = np.concatenate([k.Jdot_v for k in kins])
             a = J @ dyn.qdd0 + Jdot_v
@@ -393,7 +413,7 @@ class WholeBodyControl:
             result.status.levels.append(LevelStatus(
                 level.name, J.shape[0], float(np.linalg.norm(e)), rank, float(s[-1]),
                 bool(feasible)))
-            result.level_torques.append(tau_k)
+            result.level_torques.append(tau_k if tau_hold is None else tau_hold + tau_k)
             result.commands.append(u)
             result.jacobians.append(J)
             result.drifts.append(Jdot_v)
@@ -409,13 +429,14 @@ class WholeBodyControl:
     def _ActiveSet(self, q, v, tick, dyn, rows, skill, memory, result):
         """Saturation in the null space: re-run the hierarchy with the joints it drives
         past their acceleration bound (joint_limit_level.py) and the wheel forces it puts
-        past their bounds (least load, friction cone: contact_force_level.py) prescribed
-        at the bound, until none is past it. The active set starts empty every tick."""
-        jl, cf = self.joint_limit_level, self.contact_force_level
+        past their bounds (least load, friction cone: contact_force_level.py) and the
+        motors it drives past their torque limits (torque_limit_level.py) prescribed at
+        the bound, until none is past it. The active set starts empty every tick."""
+        jl, cf, tl = self.joint_limit_level, self.contact_force_level, self.torque_limit_level
         bounds = jl.Bounds(q, v) if jl.enabled else None
-        max_passes = max(jl.config.max_passes if jl.enabled else 1,
-                         cf.config.max_passes if cf.enabled else 1)
-        joints, contacts = {}, {}
+        max_passes = max(level.config.max_passes if level.enabled else 1
+                         for level in (jl, cf, tl))
+        joints, contacts, motors = {}, {}, {}
         # The posture law's filters advance once per tick: every pass starts from the
         # memory as the tick found it (Update replaces its arrays, a shallow copy keeps
         # them).
@@ -428,31 +449,38 @@ class WholeBodyControl:
             new_contacts = cf.Violations(dyn.ConstraintForces(result.tau), rows.names,
                                         contacts) \
                 if contacts_open and n < cf.config.max_passes else {}
-            if not new_joints and not new_contacts:
+            new_motors = tl.Violations(result.saturation_torque, result.level_torques, motors) \
+                if tl.enabled and self.apply_torque_limits and n < tl.config.max_passes else {}
+            if not new_joints and not new_contacts and not new_motors:
                 break
             joints.update(new_joints)
+            motors.update(new_motors)
             trial = {**contacts, **new_contacts}
             kinematics = result.kinematics
-            result = self._HeldPass(tick, dyn, skill, memory, start, joints, trial, kinematics)
+            result = self._HeldPass(tick, dyn, skill, memory, start, joints, trial, motors,
+                                    kinematics)
             passes += 1
             limited = cf.config.within_torque_limits and self.apply_torque_limits
             if new_contacts and limited and \
-                    np.any(np.abs(result.saturation_torque) > self.limits):
+                    np.any(np.abs(result.saturation_torque) > self.limits + tl.TOLERANCE):
                 # The motors cannot hold these bounds: keep the ones held so far (the
                 # pass is re-run so that the posture law's memory is that pass's).
                 contacts_open = False
                 result = self._HeldPass(tick, dyn, skill, memory, start, joints, contacts,
-                                        kinematics)
+                                        motors, kinematics)
                 passes += 1
             else:
                 contacts = trial
             result.status.passes = passes
         result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
         result.status.contact_bounds_held = cf.Names(contacts)
+        result.status.torque_limits_held = tl.Names(motors)
         return result
 
-    def _HeldPass(self, tick, dyn, skill, memory, start, joints, contacts, kinematics):
-        """One hierarchy pass below the held joints' and contact bounds' rows."""
+    def _HeldPass(self, tick, dyn, skill, memory, start, joints, contacts, motors,
+                  kinematics):
+        """One hierarchy pass below the held joints' and contact bounds' rows, with the
+        held motors' rows inserted above the levels that drove them past their limit."""
         jl, cf = self.joint_limit_level, self.contact_force_level
         G, r = [], []
         if joints:
@@ -465,7 +493,8 @@ class WholeBodyControl:
             r.append(r_c)
         memory.projectors = {k: copy.copy(h) for k, h in start.items()}
         saturated = (np.vstack(G), np.concatenate(r)) if G else None
-        return self._Hierarchy(tick, dyn, skill, memory, saturated, kinematics)
+        return self._Hierarchy(tick, dyn, skill, memory, saturated, kinematics,
+                               TorqueLimitLevel.ByLevel(motors))
 
     def _PostureTorque(self, task, kin, tick, skill, memory, U_r, J_star, Lambda,
                        correction, N_star):

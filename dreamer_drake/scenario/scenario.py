@@ -19,6 +19,7 @@ from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
+from dreamer_drake.controller.torque_limit_level import TorqueLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.estimator.estimator import EstimatorConfig
 from dreamer_drake.robot.sensors import SensorConfig
@@ -89,6 +90,10 @@ class Scenario:
     # value, its traction in a friction cone (controller/contact_force_level.py). Off
     # by default.
     contact_forces: ContactForceLevelConfig = field(default_factory=ContactForceLevelConfig)
+    # The motors' torque limits inside the hierarchy: a motor driven past its limit held
+    # at it, the levels redistributed on the others (controller/torque_limit_level.py).
+    # Off by default.
+    torque_limits: TorqueLimitLevelConfig = field(default_factory=TorqueLimitLevelConfig)
     # The external force at the hand estimated from the model's dynamics and put into
     # the controller's model (dynamics/hand_force_observer.py). Off by default.
     hand_force_observer: HandForceObserverConfig = field(
@@ -118,6 +123,7 @@ class Scenario:
         self.joint_limit_guard.Validate(f"{where}.joint_limit_guard")
         self.joint_limits.Validate(f"{where}.joint_limits")
         self.contact_forces.Validate(f"{where}.contact_forces")
+        self.torque_limits.Validate(f"{where}.torque_limits")
         self.hand_force_observer.Validate(f"{where}.hand_force_observer")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
