@@ -65,7 +65,7 @@ def ground_force_residual(model, q, v, qdd, lam, rows):
 
 def states_with_a_light_wheel(model, n=6, seed=3):
     """Random states (upper body anywhere in its range, moving) and each wheel's load
-    under the plain hierarchy: at most of them one wheel presses little or is pulled
+    under the plain hierarchy: in most of them one wheel presses little or is pulled
     on (adhesion, which the bilateral model allows)."""
     rng = np.random.default_rng(seed)
     plain = WholeBodyControl(model, apply_torque_limits=False)
@@ -125,17 +125,31 @@ def test_the_level_leaves_a_tick_alone_when_every_wheel_presses_enough(model):
     assert left >= 5
 
 
-def test_holding_a_wheel_costs_the_lowest_levels_first(model):
-    """The CoM level keeps its command where the held load leaves it room (the load
-    comes from the upper body's motion); the posture level gives way."""
-    kept = 0
+def level_residual(model, q, v, result, k):
+    """|xdd_k - u_k| of level k at the torque sent, from the independent solve."""
+    qdd, _ = kkt_accelerations(model, q, v, result.tau)
+    return float(np.linalg.norm(result.jacobians[k] @ qdd + result.drifts[k]
+                                - result.commands[k]))
+
+
+def test_holding_a_wheel_costs_the_lowest_level(model):
+    """The CoM and hand levels keep their commands (measured: on all six states); the
+    posture level, last, gives way: it gets further from its command."""
+    plain = WholeBodyControl(model, apply_torque_limits=False)
+    gave_way = 0
     for q, v, tau_plain, loads in states_with_a_light_wheel(model):
         control = WholeBodyControl(model, apply_torque_limits=False, contact_forces=(
             ContactForceLevelConfig(enabled=True,
                                     min_normal_force=max(float(loads.min()), 0.0) + 80.0)))
+        r0 = plain.Compute(q, v, FLAT, kinesthetic())
         r = control.Compute(q, v, FLAT, kinesthetic())
-        kept += r.status.levels[0].feasible
-    assert kept >= 4
+        for k in (0, 1):
+            assert r0.status.levels[k].feasible
+            assert r.status.levels[k].feasible, (k, r.status.levels[k])
+            assert level_residual(model, q, v, r, k) <= 1e-3 * (
+                np.linalg.norm(r.commands[k]) + 1e-3)
+        gave_way += level_residual(model, q, v, r, 2) > level_residual(model, q, v, r0, 2)
+    assert gave_way >= 5, gave_way
 
 
 def test_the_traction_is_kept_inside_the_friction_cone(model):
@@ -147,7 +161,6 @@ def test_the_traction_is_kept_inside_the_friction_cone(model):
                                 max_passes=8)))
     on_edge = 0
     for q, v, tau_plain, loads in states_with_a_light_wheel(model):
-        _, lam0, _, rows = wheel_loads(model, q, v, tau_plain)
         r = control.Compute(q, v, FLAT, kinesthetic())
         new_loads, lam, _, rows = wheel_loads(model, q, v, r.tau)
         traction = np.array([-lam[rows.names.index(f"{w}_rolling")] for w in WHEEL_JOINTS])

@@ -9,7 +9,7 @@ kink of the 16 deg ramp it did: the model's front wheel had up to 460 N of adhes
 where the plant's pressed 170-390 N (session 10, README.md). The hierarchy then planned
 a motion that only a ramp pulling on the wheel gives, and in the plant the base stopped.
 
-The force. lambda_c is affine in the motor torques (ConstrainedDynamics.ConstraintForces),
+The force. lambda_c is affine in the motor torques (ConstrainedDynamics.constraint_force_map),
     lambda_c = L tau + l0,   L = Lambda_c J_c A^-1 U^T,
 with the model's sign (A qdd + b + g + J_c^T lambda_c = U^T tau): the ground pushes
 wheel i along its normal with -lambda_n,i, so compression is lambda_n,i < 0.
@@ -128,8 +128,7 @@ class ContactForceLevel:
         c^T lambda_c(tau) = t for each held bound (c, t)."""
         C = np.array([held[k][0] for k in sorted(held)])
         t = np.array([held[k][1] for k in sorted(held)])
-        L = dyn.Lambda_c @ (dyn.J_c @ dyn.A_inv @ dyn.U.T)
-        l0 = dyn.ConstraintForces(np.zeros(dyn.U.shape[0]))
+        L, l0 = dyn.constraint_force_map
         return C @ L @ dyn.phi_star_pinv, t - C @ l0
 
     @staticmethod

@@ -19,6 +19,7 @@ with a relative threshold, which keeps N_c a projector and lambda_c finite.
 
 import dataclasses
 from dataclasses import dataclass
+import functools
 
 import numpy as np
 
@@ -86,10 +87,18 @@ class ConstrainedDynamics:
         """The model's constrained accelerations for motor torques tau (nu)."""
         return self.UNbar @ (self.phi_star @ tau) + self.qdd0
 
+    @functools.cached_property
+    def constraint_force_map(self):
+        """(L, l0) with lambda_c = L tau + l0 for motor torques tau: from
+        A qdd + b + g + J_c^T lambda = U^T tau, L = Lambda_c J_c A^-1 U^T."""
+        JA = self.J_c @ self.A_inv
+        return self.Lambda_c @ (JA @ self.U.T), \
+            self.Lambda_c @ (JA @ (-self.b - self.g) + self.Jdot_c_v)
+
     def ConstraintForces(self, tau: np.ndarray) -> np.ndarray:
-        """lambda_c for motor torques tau: from A qdd + b + g + J_c^T lambda = U^T tau."""
-        return self.Lambda_c @ (self.J_c @ self.A_inv @ (self.U.T @ tau - self.b - self.g)
-                                + self.Jdot_c_v)
+        """lambda_c for motor torques tau."""
+        L, l0 = self.constraint_force_map
+        return L @ tau + l0
 
 
 def CalcConstrainedDynamics(plant, context, U, J_c, Jdot_c_v) -> ConstrainedDynamics:

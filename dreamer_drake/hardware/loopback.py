@@ -36,6 +36,7 @@ from dreamer_drake.scenario.run import (
     FALL_TILT_DEG, AddScenarioSystems, GroundTouchDetector, make_controller, make_robot,
     make_skills, terrain_map_for)
 
+
 def hardware_config_for(scenario, **overrides) -> HardwareInterfaceConfig:
     """The decoder ticks with the estimator, the commands go out with the controller."""
     cfg = HardwareInterfaceConfig(status_period=scenario.estimator.period,
