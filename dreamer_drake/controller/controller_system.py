@@ -29,7 +29,7 @@ class ControllerSystem(Diagram):
                  safety: SafetyConfig | None = None, state_source="estimator",
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
                  initial_pose=None, terrain_map=None, joint_limit_guard=None,
-                 joint_limits=None, contact_forces=None, torque_limits=None,
+                 joint_limits=None, contact_forces=None, torque_limits=None, inequality_qp=None,
                  hand_force_observer=None):
         super().__init__()
         if state_source not in STATE_SOURCES:
@@ -43,6 +43,7 @@ class ControllerSystem(Diagram):
                                                joint_limits=joint_limits,
                                                contact_forces=contact_forces,
                                                torque_limits=torque_limits,
+                                               inequality_qp=inequality_qp,
                                                hand_force_observer=hand_force_observer))
         self.fsm = b.AddNamedSystem("skill_fsm", SkillFSM(
             skills, initial_skill=initial_skill, period=period, safety=safety,

@@ -15,7 +15,8 @@ task direction, and the torques of the levels above.
 Above the skill's levels, inside the hierarchy and off by default: the joint-limit
 level (joint_limit_level.py), the contact-force level (contact_force_level.py) and the
 torque-limit level (torque_limit_level.py), bounds held by a per-tick active set
-(_ActiveSet).
+(_ActiveSet). Or all of them as inequalities of a lexicographic QP on the hierarchy's
+torque (inequality_qp.py, off by default).
 
 On top of the hierarchy, outside it: the joint-limit guard (joint_limit_guard.py, off
 by default) and the traction control (traction_control.py, slip_damping), first in
@@ -34,6 +35,7 @@ import numpy as np
 from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.controller.contact_force_level import (
     ContactForceLevel, ContactForceLevelConfig)
+from dreamer_drake.controller.inequality_qp import InequalityQp, InequalityQpConfig
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuard, JointLimitGuardConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevel, JointLimitLevelConfig
 from dreamer_drake.controller.posture_law import (
@@ -86,6 +88,13 @@ class ControlStatus:
     # Motors the torque-limit level held at their limit this tick (ACTUATED_JOINTS).
     torque_limits_held: tuple = ()
     passes: int = 1  # hierarchy passes this tick (the active set of _ActiveSet)
+    # The inequality QP's stages solved this tick (inequality_qp.py; 0: the hierarchy's
+    # torque met every bound, or the QP is off), its largest weighted violation of a
+    # bound left (0: all met) and whether a stage's solve failed (the hierarchy's
+    # torque and the torque limiter were used).
+    qp_stages: int = 0
+    qp_violation: float = 0.0
+    qp_failed: bool = False
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
     wheel_slip: tuple = ()
@@ -154,6 +163,7 @@ class WholeBodyControl:
                  joint_limits: JointLimitLevelConfig | None = None,
                  contact_forces: ContactForceLevelConfig | None = None,
                  torque_limits: TorqueLimitLevelConfig | None = None,
+                 inequality_qp: InequalityQpConfig | None = None,
                  hand_force_observer: HandForceObserverConfig | None = None):
         self.model = model
         self.hand_force = HandForceObserver(model, hand_force_observer)
@@ -161,6 +171,7 @@ class WholeBodyControl:
         self.contact_force_level = ContactForceLevel(contact_forces)
         self.limits = model.indices.effort_limits.copy()
         self.torque_limit_level = TorqueLimitLevel(self.limits, torque_limits)
+        self.inequality_qp = InequalityQp(model, self.limits, inequality_qp)
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.traction = TractionControl(model)
         self.slip_damping = slip_damping  # N m s/rad on a wheel's slip (traction_control.py)
@@ -265,6 +276,8 @@ class WholeBodyControl:
         if self.joint_limit_level.enabled or self.contact_force_level.enabled or \
                 self.torque_limit_level.enabled:
             result = self._ActiveSet(q, v, tick, dyn, rows, skill, memory, result)
+        if self.inequality_qp.enabled and self.apply_torque_limits:
+            result = self._InequalityQp(q, v, dyn, rows, result)
         if timing is not None:
             t2 = time.perf_counter()
         if hand_force is not None:
@@ -475,6 +488,38 @@ class WholeBodyControl:
         result.status.joint_limits_saturated = tuple(jl.names[k] for k in sorted(joints))
         result.status.contact_bounds_held = cf.Names(contacts)
         result.status.torque_limits_held = tl.Names(motors)
+        return result
+
+    def _InequalityQp(self, q, v, dyn, rows, result):
+        """The bounds as inequalities (inequality_qp.py): where the hierarchy's torque
+        breaks one, the stages' torque, level by level as near as the bounds allow to
+        what the hierarchy gave the level. The stages' increments become the levels'
+        torques (stage 0 first), so the torque limiter finds them within the limits."""
+        qp = self.inequality_qp
+        C, d, w, labels = qp.SoftRows(dyn, rows.names, q, v)
+        if qp.Met(result.tau, C, d):
+            return result
+        A = dyn.UNbar @ dyn.phi_star
+        maps = [J @ A for J in result.jacobians]
+        out = qp.Solve(result.tau, maps, C, d, w, labels)
+        status = result.status
+        if out is None:
+            status.qp_failed = True
+            return result
+        stages = out.stage_torques[:-1] + [out.tau]
+        tau_h = result.tau
+        for st, D in zip(status.levels, maps):
+            if np.linalg.norm(D @ (out.tau - tau_h)) > FEASIBLE_RTOL * (
+                    np.linalg.norm(D @ tau_h) + 1e-3):
+                st.feasible = False
+        result.saturation_torque = stages[0]
+        result.level_torques = [b - a for a, b in zip(stages[:-1], stages[1:])]
+        result.tau = out.tau
+        status.qp_stages = len(out.stage_torques)
+        status.qp_violation = out.violation
+        status.contact_bounds_held = out.contact_bounds
+        status.joint_limits_saturated = tuple(qp.joint_names[j] for j in out.joint_bounds)
+        status.torque_limits_held = tuple(ACTUATED_JOINTS[i] for i in out.motors_at_limit)
         return result
 
     def _HeldPass(self, tick, dyn, skill, memory, start, joints, contacts, motors,

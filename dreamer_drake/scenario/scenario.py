@@ -19,6 +19,7 @@ from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
+from dreamer_drake.controller.inequality_qp import InequalityQpConfig
 from dreamer_drake.controller.torque_limit_level import TorqueLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.estimator.estimator import EstimatorConfig
@@ -94,6 +95,10 @@ class Scenario:
     # at it, the levels redistributed on the others (controller/torque_limit_level.py).
     # Off by default.
     torque_limits: TorqueLimitLevelConfig = field(default_factory=TorqueLimitLevelConfig)
+    # The torque limits, the wheels' least load and friction cone and the joint limits
+    # together as inequalities of a lexicographic QP on the hierarchy's torque
+    # (controller/inequality_qp.py). Off by default.
+    inequality_qp: InequalityQpConfig = field(default_factory=InequalityQpConfig)
     # The external force at the hand estimated from the model's dynamics and put into
     # the controller's model (dynamics/hand_force_observer.py). Off by default.
     hand_force_observer: HandForceObserverConfig = field(
@@ -124,6 +129,7 @@ class Scenario:
         self.joint_limits.Validate(f"{where}.joint_limits")
         self.contact_forces.Validate(f"{where}.contact_forces")
         self.torque_limits.Validate(f"{where}.torque_limits")
+        self.inequality_qp.Validate(f"{where}.inequality_qp")
         self.hand_force_observer.Validate(f"{where}.hand_force_observer")
         unknown = [m for m in self.metrics if m not in METRIC_NAMES]
         if unknown:
