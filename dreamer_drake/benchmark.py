@@ -11,6 +11,7 @@ import numpy as np
 
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
+from dreamer_drake.controller.inequality_qp import InequalityQpConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.controller.paper_skills import (
@@ -74,6 +75,18 @@ def _contact_force_level_figures(model, ticks):
     passes = [on.Compute(q, v, FLAT, paper_skill(), 0.0).status.passes for q, v in states]
     result.update(states_held_fraction=float(np.mean(np.array(held) > 0)),
                   passes_mean=float(np.mean(passes)))
+    return result
+
+
+def _inequality_qp_figures(model, ticks):
+    """Tick time with the inequality QP off and on (least load 50 N, friction 0.6,
+    the joint limits), on the same states in range, and the stages it solved."""
+    states = _states_in_range(model, 50)
+    config = InequalityQpConfig(enabled=True, min_normal_force=50.0, friction=0.6)
+    result, on = _off_on_figures(model, states, ticks, inequality_qp=config)
+    stages = [on.Compute(q, v, FLAT, paper_skill(), 0.0).status.qp_stages for q, v in states]
+    result.update(states_solved_fraction=float(np.mean(np.array(stages) > 0)),
+                  stages_mean=float(np.mean(stages)))
     return result
 
 
@@ -248,6 +261,7 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
                                                 "p99_us": float(np.percentile(us26, 99))}}
     result["joint_limit_level"] = _joint_limit_level_figures(model, max(200, ticks // 4))
     result["contact_force_level"] = _contact_force_level_figures(model, max(200, ticks // 4))
+    result["inequality_qp"] = _inequality_qp_figures(model, max(200, ticks // 4))
     result["hand_force_observer"] = _hand_force_observer_figures(model, max(200, ticks // 4))
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
@@ -305,6 +319,13 @@ def _print(r):
               f"bound, {cf['passes_mean']:.2f} passes on average): median "
               f"{cf['median_us_off']:.0f} us off, {cf['median_us_on']:.0f} us on "
               f"(p99 {cf['p99_us_on']:.0f})")
+    qp = r.get("inequality_qp")
+    if qp:
+        print(f"inequality QP (paper skill, joints anywhere in range, least load 50 N, "
+              f"friction 0.6, joint limits; solved on {100 * qp['states_solved_fraction']:.0f} "
+              f"% of the states, {qp['stages_mean']:.2f} stages on average): median "
+              f"{qp['median_us_off']:.0f} us off, {qp['median_us_on']:.0f} us on "
+              f"(p99 {qp['p99_us_on']:.0f})")
     ho = r.get("hand_force_observer")
     if ho:
         print(f"hand force observer (paper skill): median {ho['median_us_off']:.0f} us off, "

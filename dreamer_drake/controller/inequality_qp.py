@@ -88,6 +88,8 @@ class QpOutcome:
     joint_bounds: tuple  # indices (JointLimitLevel.names) of the joints at their bound
     motors_at_limit: tuple  # indices of the motors at their limit
     violation: float  # the largest weighted slack left (0: every bound met)
+    # A level's stage failed: it and the levels below got the stage above's torque.
+    failed: bool = False
 
 
 class InequalityQp:
@@ -171,7 +173,7 @@ class InequalityQp:
     # -- the stages -------------------------------------------------------------
     def Solve(self, tau_h, level_maps, C, d, w, labels) -> QpOutcome | None:
         """The stages for the hierarchy's torque tau_h, the levels' maps D_k (priority
-        order) and the soft bounds; None if a stage's solve fails (the caller keeps
+        order) and the soft bounds; None if stage 0's solve fails (the caller keeps
         tau_h and the torque limiter)."""
         nu, ns = len(tau_h), len(d)
         prog = MathematicalProgram()
@@ -197,6 +199,7 @@ class InequalityQp:
             tau_0 = np.clip(tau_h, -self.limits, self.limits)
         stages = [tau_0]
         tau_k = tau_0
+        failed = False
         for k, D in enumerate(level_maps):
             last = k == len(level_maps) - 1
             H = D.T @ D
@@ -205,7 +208,12 @@ class InequalityQp:
             cost = prog.AddQuadraticCost(2.0 * H, -2.0 * H @ tau_h, tau, is_convex=True)
             result = self._solver.Solve(prog)
             if not result.is_success():
-                return None
+                # (Clarabel's InsufficientProgress on a nearly degenerate band, seen
+                # about once in 10^4 ticks.) The stage above's torque meets the bounds
+                # and the levels above: this level and the ones below keep what it
+                # gives them.
+                failed = True
+                break
             tau_k = result.GetSolution(tau)
             stages.append(tau_k)
             if last:
@@ -222,4 +230,4 @@ class InequalityQp:
         motors = tuple(int(i) for i in np.flatnonzero(
             np.abs(tau_k) >= self.limits * (1.0 - self.ACTIVE)))
         violation = float(np.max(w * np.maximum(-g, 0.0))) if ns else 0.0
-        return QpOutcome(tau_k, stages, contact, joints, motors, violation)
+        return QpOutcome(tau_k, stages, contact, joints, motors, violation, failed)

@@ -90,8 +90,9 @@ class ControlStatus:
     passes: int = 1  # hierarchy passes this tick (the active set of _ActiveSet)
     # The inequality QP's stages solved this tick (inequality_qp.py; 0: the hierarchy's
     # torque met every bound, or the QP is off), its largest weighted violation of a
-    # bound left (0: all met) and whether a stage's solve failed (the hierarchy's
-    # torque and the torque limiter were used).
+    # bound left (0: all met) and whether a stage's solve failed (stage 0: the
+    # hierarchy's torque and the torque limiter were sent; a level's: that level and
+    # the ones below got the stage above's torque).
     qp_stages: int = 0
     qp_violation: float = 0.0
     qp_failed: bool = False
@@ -507,6 +508,8 @@ class WholeBodyControl:
             status.qp_failed = True
             return result
         stages = out.stage_torques[:-1] + [out.tau]
+        stages += [out.tau] * (1 + len(maps) - len(stages))  # a failed stage: no more
+        status.qp_failed = out.failed
         tau_h = result.tau
         for st, D in zip(status.levels, maps):
             if np.linalg.norm(D @ (out.tau - tau_h)) > FEASIBLE_RTOL * (
