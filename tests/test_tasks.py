@@ -518,6 +518,44 @@ def test_com_slope_offset_moves_the_goal_downhill(model, cset):
     np.testing.assert_allclose(shift, [-0.14 * math.tan(a), 0.0], atol=1e-12)
 
 
+def test_com_slope_from_the_contact_plane(model, cset):
+    """slope_from_contacts 1: the slope is the plane through the three contact points.
+    With the base lying on a plane and each wheel's normal that plane's (base z), the
+    contact points lie in it and the goal shift is the mean normal's, c n_xy / n_z.
+    With the same tilted base but every wheel given the level normal (0, 0, 1), the
+    mean normal says level and moves nothing; the contact points still lie in a plane
+    whose normal is that of the base tilted (checked against the points' own
+    cross product), and the shift follows it."""
+    from dreamer_drake.tasks import ComTask
+    from dreamer_drake.tasks.com_task import contact_plane_normal
+    rng = np.random.default_rng(11)
+    task = ComTask(kp=25.0, kd=10.0)
+    task.SetParameter("slope_offset", 0.3)
+    for _ in range(3):
+        q, v = random_state(model, rng, tilt=math.radians(10.0))
+        ctx = model.plant.CreateDefaultContext()
+        model.SetState(q, v, ctx)
+        n_base = base_z(model, q)
+        shifts = {}
+        for plane in (0.0, 1.0):
+            task.SetParameter("slope_from_contacts", plane)
+            for name, normals in (("base", np.tile(n_base, 3)), ("level", FLAT)):
+                tick = TickData(model, ctx, 0.0, v, cset.Calc(ctx, normals).kinematics)
+                shifts[plane, name] = task.SlopeOffset(tick)
+                if plane and name == "level":
+                    c = [tick.contacts.wheel(i).contact for i in range(3)]
+                    n = contact_plane_normal(tick.contacts)
+                    assert abs(n @ (c[1] - c[0])) < 1e-12 and abs(n @ (c[2] - c[0])) < 1e-12
+                    expected = 0.3 * n[:2] / n[2]
+        np.testing.assert_allclose(shifts[1.0, "base"], shifts[0.0, "base"], atol=1e-9)
+        np.testing.assert_allclose(shifts[1.0, "base"], 0.3 * n_base[:2] / n_base[2], atol=1e-9)
+        np.testing.assert_allclose(shifts[0.0, "level"], 0.0, atol=1e-12)
+        np.testing.assert_allclose(shifts[1.0, "level"], expected, atol=1e-12)
+        assert np.linalg.norm(shifts[1.0, "level"]) > 0.01
+    with pytest.raises(ValueError, match="slope_from_contacts"):
+        task.SetParameter("slope_from_contacts", 0.5)
+
+
 @pytest.mark.parametrize("F", [(70.0, 0.0, 0.0), (60.0, -25.0, 30.0), (-40.0, 15.0, -50.0)])
 def test_com_external_force_offset_puts_the_centre_of_pressure_on_the_goal(model, F):
     """ComTask external_force_offset 1: the goal shift for a force F on the hand is the

@@ -13,7 +13,8 @@ With relative=False the coordinate is the CoM's world x, y (absolute goal).
 
 slope_offset c (m, run-time parameter, 0 = off, the paper's goal): on a slope the goal
 is moved downhill by c tan(slope) (from the mean of the wheels' terrain normals n:
-c n_xy / n_z). Why: facing uphill, the centroid itself is at the edge of what the
+c n_xy / n_z; with slope_from_contacts 1, n is the normal of the plane through the
+three contact points, which differs from the mean at a ramp's foot). Why: facing uphill, the centroid itself is at the edge of what the
 upper body can reach with the hand held in the base frame (1.4 cm short of it at
 7 deg, 3.4 cm at 10 deg: analysis/tilt_limits.py min_centroid_offset), so a CoM level
 chasing it leans the torso into the hip's stop and folds the arm into its stops; a
@@ -48,7 +49,8 @@ from dreamer_drake.tasks.task import Task, TaskKinematics
 class ComTask(Task):
     dim = 2
     default_svd_threshold = 1e-5  # 1/kg: the CoM's inverse inertia is ~1/20 .. 1/70
-    extra_parameters = {"slope_offset": 0.0, "external_force_offset": 0.0}
+    extra_parameters = {"slope_offset": 0.0, "external_force_offset": 0.0,
+                        "slope_from_contacts": 0.0}
     # The largest goal shift for the external force (m): about the support triangle's
     # inradius (12 cm), beyond which no CoM holds the robot up anyway.
     MAX_FORCE_OFFSET = 0.15
@@ -77,12 +79,17 @@ class ComTask(Task):
         c = self._params["slope_offset"]
         if c <= 0 or not self.relative:
             return np.zeros(2)
-        n = np.mean(tick.contacts.normals, axis=0)
+        if self._params["slope_from_contacts"] > 0:
+            n = contact_plane_normal(tick.contacts)
+        else:
+            n = np.mean(tick.contacts.normals, axis=0)
         if not n[2] > math.cos(math.radians(60.0)):
             return np.zeros(2)  # not a terrain a wheel stands on
         return c * n[:2] / n[2]
 
     def SetParameter(self, key, value) -> None:
+        if key == "slope_from_contacts" and float(value) not in (0.0, 1.0):
+            raise ValueError(f"task '{self.name}': parameter {key} must be 0 or 1, got {value}")
         if key == "external_force_offset" and not 0.0 <= float(value) <= 1.0:
             raise ValueError(f"task '{self.name}': parameter {key} must be in [0, 1], "
                              f"got {value}")
@@ -111,6 +118,17 @@ class ComTask(Task):
         g = goal.position(tick.t) + self.SlopeOffset(tick)
         e = self.Error(kin.x, g + self.ForceOffset(tick, g))
         return self.Feedback(e, goal.velocity(tick.t) - kin.xd, goal.acceleration(tick.t)), e
+
+
+def contact_plane_normal(contacts) -> np.ndarray:
+    """Upward unit normal of the plane through the three wheel contact points (world).
+    On one slope it is the slope's normal; at a ramp's foot, the front wheel on the ramp
+    and the rear ones on the board, it is tilted as the base is (12 deg there on the 16
+    deg ramp) where the mean of the wheels' normals says a third of the ramp."""
+    c = [contacts.wheel(i).contact for i in range(3)]
+    n = np.cross(c[1] - c[0], c[2] - c[0])
+    n = n / np.linalg.norm(n)
+    return n if n[2] > 0 else -n
 
 
 def support_centroid(contacts, wheels=(0, 1, 2)) -> np.ndarray:
