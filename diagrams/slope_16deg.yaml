@@ -13,7 +13,10 @@
 # 0.3), holding its heading (heading_kp 16; 40 fell at the same time) and driving at up
 # to the paper's 0.35 m/s (0.5 before). With them the robot gets onto the ramp and
 # climbs 0.7-0.8 m up it, then falls as the person starts back down (README.md); without
-# them it fell at the ramp's foot on the first climb (19.1 s).
+# them it fell at the ramp's foot on the first climb (19.1 s). Session 12: the CoM
+# goal's slope from the contact plane and the inequality QP (below); with them, on
+# Python 3.11, no fall in the 55 s (the first climb 0.57 m up the ramp); on Python
+# 3.12 a fall at 27.8 s on the way back down (README.md).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
@@ -55,21 +58,26 @@ disturbances:
       - [51.0, 0.0, 0.0, 0.0]
 hand_force_observer:
   enabled: true
-  # Session 7: without its hard-stop handling (stop_margin 0), the observer's plain
-  # estimate. On this ramp the hip and the elbow press into their stops, and the plain
-  # estimate reads the stops' torques as a force of the person: 240 N up and 120 N back
-  # where the person pulls 70 N forward and down. With the stop handling (the default,
-  # stop_margin 0.02) the estimate follows the person within about 10 N (measured on
-  # this scenario), and the robot stalls with its front wheel on the ramp: 0.008 m and a
-  # fall at 29.1 s, or, with rounding-level differences in the solve, 0.18 m and a
-  # safety stop at 40.6 s (README.md). With the plain estimate it gets over the kink and
-  # climbs 0.79 m (0.73 m with session 8's person model: README.md). So the climb
-  # relies on the estimate's error, and the kink is the open problem: the base level
-  # drives the base through the hip (where the wheels stand on two planes, base pitch and travel are
-  # coupled) with the hip at its stop and its torque limit, and the wheels push little.
-  stop_margin: 0.0
+  # With its hard-stop handling (the default stop_margin 0.02): the estimate follows
+  # the person within about 10 N on this ramp (session 7). Until session 12 the file
+  # ran the plain estimate (stop_margin 0), whose error, the hip's and elbow's stop
+  # torques read as a force of the person, is what got the robot over the ramp's foot
+  # (README.md); the contact-plane slope below does that now.
 skill_parameters:
+  # The CoM goal c tan(slope) downhill of the centroid at the static floor (9.7 cm at
+  # 16 deg with the hand held: c = 0.34 m), the slope taken from the plane through the
+  # three contact points (session 12): at the ramp's foot the mean of the wheels'
+  # normals said 5 deg where the base stood at 12, and the CoM level, holding that
+  # goal, kept the base from advancing (a stall with the front wheel on the ramp).
+  kinesthetic.com.slope_offset: 0.34
+  kinesthetic.com.slope_from_contacts: 1.0
   kinesthetic.base_follow_hand.xy_compensation: 1.0
   kinesthetic.base_follow_hand.yaw_compensation: 1.0
   kinesthetic.base_follow_hand.heading_kp: 16.0
   kinesthetic.base_follow_hand.max_velocity: 0.35
+# The motors' limits, the wheels' least load (50 N) and a friction cone under the
+# terrain's (0.6 of 0.8) and the joint limits, as inequalities of the lexicographic QP
+# (session 12; controller/inequality_qp.py).
+inequality_qp:
+  enabled: true
+  friction: 0.6

@@ -9,12 +9,12 @@ the suite (stated per test); the full-length runs and their figures are in READM
     up the ramp (the paper: about 0.9 m; the full run: 0.85 m), base speed <= 0.5 m/s
     (the follow task's limit) and the wheels slipping (> 5 cm/s) under 5 % of the time;
   * kinesthetic slope climbing, 16 deg (diagrams/slope_16deg.yaml), estimator in the
-    loop, compressed as above, one climb (the target 0.975 m ahead, 0.25 m up in 6 s):
-    it does NOT meet the issue's target (no fall) and the test does not claim it; it
-    checks what the person force observer changes: with it (the scenario's setting) the
-    base gets onto the ramp and climbs >= 0.1 m up it (measured 0.21 m, then it slides
-    back and falls at 9.8 s), without it (the same run, the observer off) it never gets
-    past the ramp's foot (< 0.05 m; measured 0, a fall at 9.2 s);
+    loop, compressed as above, one climb (the target 0.975 m ahead, 0.25 m up in 6 s;
+    session 12's file: the inequality QP, the CoM slope from the contact plane): no
+    fall, the whole robot onto the ramp (base tilt >= 15 deg) and >= 0.1 m up it
+    (measured 0.14 m, both Pythons); without the person force observer it falls
+    (measured at 8.25 s). The full run's three climbs do not meet the issue's target
+    on both Pythons (README.md) and the test does not claim it;
   * hand square (diagrams/hand_rectangle.yaml), as the scenario runs (estimator in the
     loop, sensor noise and biases on): the first two sides (1 s + 6 s): RMS <= 1 mm,
     max <= 3 mm (issue targets), the hand measured in the true state;
@@ -68,21 +68,29 @@ def test_slope_7deg_one_climb_with_the_estimator():
 
 
 def test_slope_16deg_one_climb_gets_onto_the_ramp_with_the_hand_force_observer():
+    """One compressed climb of the file as it is (session 12: the inequality QP, the
+    CoM slope from the contact plane, the observer's stop handling): the whole robot
+    gets onto the ramp (base tilt over 15 deg) and up it without a fall (measured on
+    both Pythons: 0.14 m, tilt 15.9 deg). Without the person's force in the model it
+    falls on the way (measured: at 8.25 s)."""
     compressed = [
         "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
         "disturbances.person.start_time=2.0",
         "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 0.975, 0, 0.25], [11.0, 0.975, 0, 0.25]]",
         "duration=11.0"]
-    climbed = {}
+    metrics = {}
     for observer in (True, False):
         s = scenario("slope_16deg", compressed + [f"hand_force_observer.enabled={str(observer).lower()}"])
-        assert s.state_source == "estimator"
-        m = run(scenario=s, progress=False).metrics
-        climbed[observer] = m["distance_climbed_m"]
+        assert s.state_source == "estimator" and s.inequality_qp.enabled
+        m = metrics[observer] = run(scenario=s, progress=False).metrics
         print(f"\nslope 16 deg, one climb, observer {observer}: climbed "
-              f"{m['distance_climbed_m']:.3f} m, fell {m['fell']} at {m['fell_time_s']} s")
-    assert climbed[True] >= 0.1, climbed
-    assert climbed[False] < 0.05, climbed
+              f"{m['distance_climbed_m']:.3f} m, tilt max {m['tilt_max_deg']:.1f} deg, fell "
+              f"{m['fell']} at {m['fell_time_s']} s")
+    on = metrics[True]
+    assert on["fell"] is False, on
+    assert on["distance_climbed_m"] >= 0.1 and on["tilt_max_deg"] >= 15.0, on
+    assert on["wheel_slip_fraction"] < 0.05, on
+    assert metrics[False]["fell"] is True, metrics[False]
 
 
 def test_hand_square_two_sides_with_the_estimator():

@@ -30,10 +30,13 @@ Soft: a slack s >= 0 per row, g(tau) + s >= 0, so the program is always feasible
 as they allow instead of taking every torque.
 
 When tau_h meets every bound, it is sent unchanged. Otherwise the stages, each a convex
-QP over (tau, s) (Drake's MathematicalProgram, Clarabel):
+QP (Drake's MathematicalProgram, Clarabel; stage 0 over tau and the slacks s, the
+others over tau):
     stage 0:  min |W s|^2                            the least violation of the bounds
+                                                     (skipped when tau_h clipped to the
+                                                     motors' limits meets them: s* = 0)
     stage k:  min |D_k (tau - tau_h)|^2              level k as near as the bounds
-              s.t. s <= s_0* + delta,                allow to what the hierarchy gave it
+              s.t. C tau >= d - s_0*,                allow to what the hierarchy gave it
                    |D_j (tau - tau_j*)| <= delta_j (j < k: the levels above keep theirs)
 the last stage with eps |tau - tau_h|^2 added, so the torque is unique. (A strict
 lexicographic order of least squares with inequalities: Kanoun, Lamiraux and Wieber
@@ -162,8 +165,12 @@ class InequalityQp:
                 w.append(self.JOINT_WEIGHT)
                 labels.append(f"joint:{j}-")
         nu = len(self.limits)
-        return (np.array(C).reshape(-1, nu), np.array(d, float), np.array(w, float),
-                labels)
+        C, d, w = np.array(C).reshape(-1, nu), np.array(d, float), np.array(w, float)
+        # A row no torque within the motors' limits can violate (its least value over
+        # the box, -|C| tau_max, meets it) is dropped: most of the joints' rows away
+        # from their limits.
+        live = -np.abs(C) @ self.limits < d + self.TOLERANCE
+        return C[live], d[live], w[live], [lab for lab, keep in zip(labels, live) if keep]
 
     def Met(self, tau, C, d) -> bool:
         """tau within the motors' limits and every soft bound."""
@@ -176,27 +183,32 @@ class InequalityQp:
         order) and the soft bounds; None if stage 0's solve fails (the caller keeps
         tau_h and the torque limiter)."""
         nu, ns = len(tau_h), len(d)
-        prog = MathematicalProgram()
-        tau = prog.NewContinuousVariables(nu, "tau")
-        prog.AddBoundingBoxConstraint(-self.limits, self.limits, tau)
-        s = None
-        if ns:
+        clipped = np.clip(tau_h, -self.limits, self.limits)
+        if np.all(C @ clipped >= d - self.TOLERANCE):
+            # Only the motors' limits are broken: no bound needs a slack.
+            s_star, tau_0 = np.zeros(ns), clipped
+        else:
+            prog = MathematicalProgram()
+            tau = prog.NewContinuousVariables(nu, "tau")
             s = prog.NewContinuousVariables(ns, "s")
+            prog.AddBoundingBoxConstraint(-self.limits, self.limits, tau)
             prog.AddLinearConstraint(np.hstack([C, np.eye(ns)]), d, np.full(ns, np.inf),
                                      np.concatenate([tau, s]))
-            s_box = prog.AddBoundingBoxConstraint(0.0, np.inf, s)
-            cost = prog.AddQuadraticCost(2.0 * np.diag(w * w), np.zeros(ns), s,
-                                         is_convex=True)
+            prog.AddBoundingBoxConstraint(0.0, np.inf, s)
+            prog.AddQuadraticCost(2.0 * np.diag(w * w), np.zeros(ns), s, is_convex=True)
             result = self._solver.Solve(prog)
             if not result.is_success():
                 return None
             s_star = np.maximum(result.GetSolution(s), 0.0)
             tau_0 = result.GetSolution(tau)
-            prog.RemoveCost(cost)
-            s_box.evaluator().UpdateUpperBound(s_star + self.TOLERANCE * (1.0 + s_star))
-        else:
-            s_star = np.zeros(0)
-            tau_0 = np.clip(tau_h, -self.limits, self.limits)
+        # The later stages over tau alone: each bound relaxed by its least violation,
+        # C tau >= d - s*.
+        prog = MathematicalProgram()
+        tau = prog.NewContinuousVariables(nu, "tau")
+        prog.AddBoundingBoxConstraint(-self.limits, self.limits, tau)
+        if ns:
+            prog.AddLinearConstraint(C, d - s_star - self.TOLERANCE * (1.0 + s_star),
+                                     np.full(ns, np.inf), tau)
         stages = [tau_0]
         tau_k = tau_0
         failed = False
