@@ -177,6 +177,16 @@ def test_push_responses_from_a_known_signal():
     assert second["return_time_s"] is None
 
 
+def test_a_yaml_com_task_takes_its_slope_options():
+    from dreamer_drake.skills.skill_config import SkillConfig, TaskConfig, make_skill
+    com = TaskConfig(type="com", kp=25.0, kd=10.0, slope_offset=0.34, slope_from_contacts=1.0)
+    params = make_skill(SkillConfig(name="climb", levels=[[com]])).task("com").Parameters()
+    assert params["slope_offset"] == 0.34 and params["slope_from_contacts"] == 1.0
+    with pytest.raises(ValueError, match="slope_from_contacts"):
+        make_skill(SkillConfig(name="climb", levels=[[TaskConfig(
+            type="com", kp=25.0, kd=10.0, slope_from_contacts=0.5)]]))
+
+
 def test_skill_parameters_are_set_before_the_run_and_checked():
     s = Scenario(skill_parameters={"kinesthetic.com.slope_offset": 0.2,
                                    "balance.posture.kp": 12.0})

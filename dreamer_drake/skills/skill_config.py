@@ -69,6 +69,9 @@ class TaskConfig:
     # com task: the fraction (0..1) of the estimated hand force's moment the goal
     # makes up for (the CoP, not the CoM, at the goal; needs hand_force_observer).
     external_force_offset: float = 0.0
+    # com task: 1 takes that slope from the plane through the three wheel contacts
+    # instead of the mean of the wheels' terrain normals (they differ at a ramp's foot).
+    slope_from_contacts: float = 0.0
 
 
 @dataclass
@@ -110,7 +113,7 @@ def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
 TASK_PARAMETERS = {
     "base_follow_hand": ("deadband", "heading_kp", "yaw_compensation", "xy_compensation"),
     "base": ("yaw_compensation", "xy_compensation"),
-    "com": ("slope_offset", "external_force_offset"),
+    "com": ("slope_offset", "external_force_offset", "slope_from_contacts"),
 }
 # Task types with a default goal (the others need `goal` or `path`).
 DEFAULT_GOAL_TYPES = ("com", "base", "base_heading")
