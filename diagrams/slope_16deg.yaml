@@ -14,9 +14,9 @@
 # to the paper's 0.35 m/s (0.5 before). With them the robot gets onto the ramp and
 # climbs 0.7-0.8 m up it, then falls as the person starts back down (README.md); without
 # them it fell at the ramp's foot on the first climb (19.1 s). Session 12: the CoM
-# goal's slope from the contact plane and the inequality QP (below); with them, on
-# Python 3.11, no fall in the 55 s (the first climb 0.57 m up the ramp); on Python
-# 3.12 a fall at 27.8 s on the way back down (README.md).
+# goal's slope from the contact plane and the inequality QP (below); with them the
+# robot gets over the ramp's foot and 0.55-0.57 m up the ramp, and falls on the way
+# back down (27.5 s on Python 3.11, 24.4 s on 3.12; README.md).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0

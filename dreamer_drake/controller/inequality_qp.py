@@ -220,8 +220,8 @@ class InequalityQp:
             cost = prog.AddQuadraticCost(2.0 * H, -2.0 * H @ tau_h, tau, is_convex=True)
             result = self._solver.Solve(prog)
             if not result.is_success():
-                # (Clarabel's InsufficientProgress on a nearly degenerate band, seen
-                # about once in 10^4 ticks.) The stage above's torque meets the bounds
+                # (Clarabel's InsufficientProgress, 0-3 times in a 55 s run of the 16
+                # deg climb: 55000 ticks.) The stage above's torque meets the bounds
                 # and the levels above: this level and the ones below keep what it
                 # gives them.
                 failed = True
