@@ -53,6 +53,7 @@ import math
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
+from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevel, JointLimitLevelConfig
 from dreamer_drake.model.robot_indices import WHEEL_JOINTS
 
@@ -73,12 +74,9 @@ class InequalityQpConfig:
     joint_omega: float = 20.0  # rad/s
 
     def Validate(self, where="inequality_qp") -> None:
-        if not (np.isfinite(self.min_normal_force) and self.min_normal_force >= 0):
-            raise ValueError(f"{where}.min_normal_force: must be >= 0 N, "
-                             f"got {self.min_normal_force}")
-        if not self.friction > 0:
-            raise ValueError(f"{where}.friction: must be > 0 (.inf: unbounded), "
-                             f"got {self.friction}")
+        # The same ranges as the contact-force and joint-limit levels' fields.
+        ContactForceLevelConfig(min_normal_force=self.min_normal_force,
+                                friction=self.friction).Validate(where)
         JointLimitLevelConfig(margin=self.joint_margin, omega=self.joint_omega).Validate(
             where + " (joint_margin, joint_omega)")
 
@@ -128,7 +126,7 @@ class InequalityQp:
         return self._joints.names
 
     # -- the bounds -------------------------------------------------------------
-    def SoftRows(self, dyn, names, q, v):
+    def SoftRows(self, dyn, names, q, v, A_q):
         """(C, d, w, labels): the soft bounds as C tau >= d, their stage-0 weights and
         labels ('wheel_0.normal', 'wheel_0.traction+', 'joint:3+', ...)."""
         cfg = self.config
@@ -153,7 +151,7 @@ class InequalityQp:
                     labels.append(f"{joint}.traction{tag}")
         if cfg.joint_limits:
             lo, hi = self._joints.Bounds(q, v)
-            A_q = (dyn.UNbar @ dyn.phi_star)[self._joints.v_idx]
+            A_q = A_q[self._joints.v_idx]
             b_q = dyn.qdd0[self._joints.v_idx]
             for j in range(len(lo)):
                 C.append(-A_q[j])  # qdd_j <= hi

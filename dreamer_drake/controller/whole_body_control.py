@@ -497,10 +497,10 @@ class WholeBodyControl:
         what the hierarchy gave the level. The stages' increments become the levels'
         torques (stage 0 first), so the torque limiter finds them within the limits."""
         qp = self.inequality_qp
-        C, d, w, labels = qp.SoftRows(dyn, rows.names, q, v)
+        A = dyn.UNbar @ dyn.phi_star
+        C, d, w, labels = qp.SoftRows(dyn, rows.names, q, v, A)
         if qp.Met(result.tau, C, d):
             return result
-        A = dyn.UNbar @ dyn.phi_star
         maps = [J @ A for J in result.jacobians]
         out = qp.Solve(result.tau, maps, C, d, w, labels)
         status = result.status
