@@ -12,8 +12,11 @@ with --set controller_period=0.005). Each command is published right after its t
 Clock (--clock): "status" (default) ticks as soon as the robot's status for the tick
 has arrived, or, when it is late, at the time it was due plus --sync-grace-ms: the
 controller follows the robot's clock (least latency on hardware; a simulated robot
-slower than real time is followed, not outrun). "wall" ticks on this machine's clock
-at --realtime-rate, whatever the robot does.
+slower than real time is followed, not outrun); each tick reads that status, the
+newer ones staying queued (HardwareInterface status_inbox: when the controller lags,
+the estimator still gets every sample in order, as in `simulate`). "wall" ticks on
+this machine's clock at --realtime-rate, whatever the robot does, and reads the
+newest status.
 
 Watchdog: no valid status for --watchdog-ms (default 20) -> MODE_DAMP commands until
 valid statuses return; every trip is printed and counted. A tick whose command goes
@@ -87,8 +90,9 @@ def _check(args):
     return scenario
 
 
-def build(scenario, lcm, hw_config, meshcat=None):
-    """(diagram, parts): ControllerSystem + HardwareInterface + the operator events."""
+def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False):
+    """(diagram, parts): ControllerSystem + HardwareInterface + the operator events.
+    status_inbox: the statuses queued and delivered one per tick (--clock status)."""
     from pydrake.systems.framework import DiagramBuilder
 
     from dreamer_drake.hardware.hardware_interface import HardwareInterface
@@ -101,8 +105,8 @@ def build(scenario, lcm, hw_config, meshcat=None):
     skills = make_skills(scenario)
     controller = b.AddNamedSystem("controller_system", make_controller(
         scenario, model, skills, terrain_map_for(scenario)))
-    hw = b.AddNamedSystem("hardware_interface", HardwareInterface(lcm, hw_config,
-                                                                  pump_lcm=False))
+    hw = b.AddNamedSystem("hardware_interface", HardwareInterface(
+        lcm, hw_config, pump_lcm=False, status_inbox=status_inbox))
     b.Connect(hw.GetOutputPort("sensor_bundle"), controller.GetInputPort("sensor_bundle"))
     b.Connect(controller.GetOutputPort("motor_torques"), hw.GetInputPort("motor_torques"))
     events = b.AddNamedSystem("operator_events", OperatorEventSource(
@@ -233,12 +237,13 @@ def main(args) -> int:
         from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"Meshcat (operator buttons): {meshcat.web_url()}", flush=True)
-    diagram, parts = build(scenario, lcm, hw_config, meshcat)
+    diagram, parts = build(scenario, lcm, hw_config, meshcat,
+                           status_inbox=args.clock == "status")
     hw = parts["hw"]
     context = diagram.CreateDefaultContext()
     simulator = Simulator(diagram, context)
     watch = _Watch(hw, context, hw_config, quiet=args.quiet)
-    lcm.Subscribe(hw_config.status_channel, watch.OnStatus)
+    hw.SubscribeStatus(watch.OnStatus)
     simulator.Initialize()
     first = _wait_first_status(hw, context, lcm, args.wait_timeout, hw_config.status_channel, url)
     if first is None:
@@ -260,8 +265,14 @@ def main(args) -> int:
         watch.schedule = schedule
     else:
         schedule = WallSchedule(rate=args.realtime_rate)
-    loop = PacedLoop(simulator, lcm, hw_config.status_period, schedule=schedule,
-                     publish_offset=hw_config.publish_offset, on_tick=watch.OnTick)
+    before_tick = None
+    if args.clock == "status":
+        def before_tick(j, t_j):
+            # The tick reads the status its schedule waited for, not a newer one.
+            hw.DeliverStatusUpTo(context, schedule.NeededUtime(t_j))
+    loop = PacedLoop(simulator, hw, hw_config.status_period, schedule=schedule,
+                     publish_offset=hw_config.publish_offset, on_tick=watch.OnTick,
+                     before_tick=before_tick)
     install_stop_handlers(loop)
     quiet_garbage_collector()
     try:
@@ -283,6 +294,7 @@ def main(args) -> int:
         "rejected_messages": link.rejected_total, "rejected_by_reason": dict(link.rejected),
         "statuses_received": link.received, "statuses_valid": link.valid,
         "statuses_missed": link.missed, "commands": watch.commands,
+        "statuses_undecodable": hw.inbox.undecodable if hw.inbox is not None else None,
         "damp_commands": watch.damp_commands, "trip_times_s": list(link.trip_times),
         "recover_times_s": list(link.recover_times),
         "last_valid_status_time_s": None if math.isnan(link.last_valid_time)

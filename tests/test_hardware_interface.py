@@ -12,10 +12,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 
-from dreamer_drake.hardware.hardware_interface import HardwareInterface, HardwareInterfaceConfig
+from dreamer_drake.hardware.hardware_interface import (
+    HardwareInterface, HardwareInterfaceConfig, StatusDecoder, StatusInbox)
 from dreamer_drake.hardware.lcmtypes import (
     MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
-from dreamer_drake.hardware.messages import command_from_torques, status_from_bundle
+from dreamer_drake.hardware.messages import STATUS_CHANNEL, command_from_torques, status_from_bundle
 from dreamer_drake.hardware.simulated_robot_lcm import CommandDecoder, RobotLinkConfig
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
@@ -290,3 +291,109 @@ def test_bad_config_is_refused():
         HardwareInterfaceConfig(watchdog_timeout=0.0).Validate()
     with pytest.raises(ValueError, match="damping"):
         RobotLinkConfig(damping=[1.0]).Validate()
+
+
+class InboxSide:
+    """StatusInbox -> StatusDecoder, on one lcm.LCM memq:// instance (the test
+    publishes on it: a memq queue is private to its instance)."""
+
+    def __init__(self, capacity=1000):
+        import lcm
+        self.lc = lcm.LCM("memq://")
+        b = DiagramBuilder()
+        self.inbox = b.AddSystem(StatusInbox(self.lc, STATUS_CHANNEL, capacity=capacity))
+        self.decoder = b.AddSystem(StatusDecoder(HardwareInterfaceConfig()))
+        b.Connect(self.inbox.get_output_port(), self.decoder.GetInputPort("status"))
+        self.diagram = b.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.sim = Simulator(self.diagram, self.context)
+        self.sim.Initialize()
+        self.sim.AdvanceTo(EPS)
+
+    def publish(self, k, data=None):
+        if data is None:
+            data = status_from_bundle(good(k), utime=k * 1000, sequence=k).encode()
+        self.lc.publish(STATUS_CHANNEL, data)
+
+    def tick(self, utime_max):
+        """Delivers, then runs the decoder's next tick; returns (delivered, bundle)."""
+        ctx = self.inbox.GetMyMutableContextFromRoot(self.context)
+        delivered = self.inbox.DeliverUpTo(ctx, utime_max)
+        t = self.context.get_time()
+        self.sim.AdvanceTo((math.floor((t - EPS) / DT + 1e-9) + 1) * DT + EPS)
+        dctx = self.decoder.GetMyContextFromRoot(self.context)
+        return delivered, self.decoder.GetOutputPort("sensor_bundle").Eval(dctx)[0]
+
+    def link(self):
+        return self.decoder.GetOutputPort("link_status").Eval(
+            self.decoder.GetMyContextFromRoot(self.context))
+
+
+def test_status_inbox_delivers_a_burst_in_order():
+    # Nine statuses arrive during one long controller tick. The HardwareInterface's
+    # default subscriber (LcmSubscriberSystem) holds the newest message: it sees 1,
+    # then 10 (8 missed) ...
+    side = ControllerSide()
+    for k in range(1, 11):
+        msg = status_from_bundle(good(k), utime=k * 1000, sequence=k)
+        side.lcm.Publish(side.config.status_channel, msg.encode())
+        if k == 1:
+            side.lcm.HandleSubscriptions(0)
+            side.step()
+    side.lcm.HandleSubscriptions(0)
+    side.step()
+    assert side.bundle()[0] == 10.0 and side.link().missed == 8
+    # ... the inbox keeps all ten and each tick reads the one its time stamp asks for.
+    inbox = InboxSide()
+    for k in range(1, 11):
+        inbox.publish(k)
+    seen = [inbox.tick(k * 1000 + 500) for k in range(1, 11)]
+    assert seen == [(True, float(k)) for k in range(1, 11)]
+    link = inbox.link()
+    assert link.received == 10 and link.valid == 10 and link.missed == 0
+    assert inbox.inbox.queued() == 0
+
+
+def test_status_inbox_late_duplicate_and_undecodable():
+    side = InboxSide()
+    side.publish(1)
+    side.publish(2)
+    assert side.tick(1500) == (True, 1.0)  # 2 stays queued
+    assert side.inbox.queued() == 1
+    assert side.tick(2500) == (True, 2.0)
+    # Status 3 is late: the tick goes ahead without it (nothing new is delivered, the
+    # decoder keeps the last good bundle); when 3 and 4 come, the tick asking for 4
+    # reads 4 and 3 is superseded (a sequence gap: one missed).
+    assert side.tick(3500) == (False, 2.0)
+    side.publish(3)
+    side.publish(4)
+    assert side.tick(4500) == (True, 4.0)
+    assert side.link().missed == 1
+    # A copy of an old status (time stamp not newer) is never delivered again.
+    side.publish(2)
+    assert side.tick(math.inf) == (False, 4.0)
+    # Bytes too short for a time stamp, or that do not decode, are counted and dropped.
+    side.publish(None, data=b"\x00\x01")
+    side.publish(None, data=b"\x00" * 8 + (5000).to_bytes(8, "big") + b"\xff" * 8)
+    assert side.tick(math.inf)[0] is False
+    assert side.inbox.undecodable == 2
+    side.publish(5)
+    assert side.tick(math.inf) == (True, 5.0)
+
+
+def test_status_inbox_capacity_drops_the_oldest():
+    side = InboxSide(capacity=3)
+    for k in range(1, 6):
+        side.publish(k)
+    assert side.tick(1500) == (False, 0.0)  # 1 and 2 were dropped
+    assert side.tick(3500) == (True, 3.0)
+    assert side.inbox.queued() == 2
+
+
+def test_status_inbox_refuses_bad_setup():
+    with pytest.raises(ValueError, match="memq"):
+        StatusInbox("memq://", STATUS_CHANNEL)
+    with pytest.raises(ValueError, match="capacity"):
+        StatusInbox("udpm://239.255.76.67:7667?ttl=0", STATUS_CHANNEL, capacity=0)
+    with pytest.raises(ValueError, match="pump_lcm=False"):
+        HardwareInterface(DrakeLcm("memq://"), status_inbox=True)

@@ -15,9 +15,10 @@ controller period 5 ms (the paper's 200 Hz: at 1 kHz the Python controller's tic
   lossy     10% of the statuses dropped, one with a NaN and one with a missing joint
             (a relay between the two): the run completes, the two are rejected and
             counted by reason, no command has a NaN (the robot rejected none). The
-            receiver keeps only the newest status, so the relay holds the statuses
-            after a corrupted one back for 40 ms (else a stalled controller may never
-            see it), and the controller's watchdog is 60 ms here to ride over that.
+            controller's inbox delivers the status each tick asks for, the newest at
+            or before its time; the relay holds the statuses after a corrupted one
+            back for 40 ms, so that one is delivered even when it comes after its
+            tick, and the controller's watchdog is 60 ms here to ride over that.
   kill      the controller is killed (SIGKILL) mid-run: the robot-sim goes to joint
             damping within its watchdog time (50 ms) plus one plant period (1 ms) of
             the last valid command, then off after 2 s, and it does not fall.
@@ -51,7 +52,9 @@ ROBOT_WATCHDOG = 0.050
 PLANT_PERIOD = 0.001
 # Metrics of the cross-process run against the in-process run of the same scenario:
 # the link adds a variable delay (a command reaches the plant 1-3 plant steps after
-# its tick instead of exactly 1), which changes the response to the push a little.
+# its tick instead of exactly 1, more on a slow machine), which changes the response
+# to the push a little. (It failed twice in CI before the StatusInbox: the estimator
+# skipped half the samples of its start-up calibration, CoM rms 7.2 mm against 2.2.)
 COM_MAX_TOL = (0.3, 0.002)  # relative, absolute (m)
 COM_RMS_TOL = (0.3, 0.002)
 TILT_MAX_TOL_DEG = 0.15
@@ -201,6 +204,15 @@ def test_nominal_balance_for_10_s(nominal):
         assert 0 < t_back - t_trip < 0.5
     assert r["commands_valid"] >= 0.9 * 10.0 / 0.005
     assert c["fsm_transitions"] and c["fsm_transitions"][0][2] == "balance"
+    # Every status reaches the controller's estimator in order (StatusInbox): on the
+    # loopback nothing is lost, so a status is missed only when it came after the
+    # tick that needed it had gone ahead without it (a deadline tick). Measured at
+    # real-time x0.36 (a CPU hog beside the test): 172 missed, 350 deadline ticks of
+    # 10300; with the newest-only DrakeLcm subscription it was 5306 missed.
+    print(f"statuses: {c['statuses_valid']} valid, {c['statuses_missed']} missed, "
+          f"{c['loop_deadline_ticks']} deadline ticks")
+    assert c["statuses_undecodable"] == 0
+    assert c["statuses_missed"] <= c["loop_deadline_ticks"], c
 
 
 def test_controller_watchdog_when_the_robot_stops(nominal):
@@ -294,14 +306,11 @@ def test_lossy_link(lossy):
     assert r["sim_time_s"] >= 5.0 - 1e-6 and not r["fell"]
     assert relay["nan"] == 1 and relay["missing_joint"] == 1
     assert 0.07 < relay["dropped"] / (relay["received"] - relay["held"]) < 0.13
-    # Drake's LcmSubscriberSystem keeps only the newest message: a corrupted status
-    # that a good one overtakes before the controller's tick is never decoded (it is
-    # counted as missed, and never used). Message-by-message rejection of both kinds is
-    # tested deterministically in test_hardware_interface.py; here at least one of the
-    # two reaches a tick and is rejected, and nothing else is.
+    # Both corrupted statuses reach a tick and are rejected, once each, and nothing
+    # else is. (Before the StatusInbox, with the newest-only subscriber, a corrupted
+    # status that a good one overtook was never decoded: this checked "at least one".)
     rejected = c["rejected_by_reason"]
-    assert set(rejected) <= {"nonfinite", "missing_name"} and sum(rejected.values()) >= 1, rejected
-    assert all(v == 1 for v in rejected.values()), rejected
+    assert rejected == {"nonfinite": 1, "missing_name": 1}, rejected
     assert c["rejected_messages"] == sum(rejected.values())
     assert c["statuses_missed"] >= 0.5 * relay["dropped"]
     # No NaN went out: the robot rejected no command, applied finite torques only.

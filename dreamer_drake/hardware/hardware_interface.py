@@ -16,7 +16,9 @@ Inside (a Diagram of pydrake.systems.lcm systems and two small LeafSystems):
                             loop does, between ticks: on Drake 1.58 a Python handler
                             of DrakeLcm.Subscribe called from inside
                             Simulator.AdvanceTo crashes the process)
-  LcmSubscriberSystem       status channel -> the newest dreamer_status_t
+  LcmSubscriberSystem       status channel -> the newest dreamer_status_t; or, with
+                            status_inbox=True, a StatusInbox: every status kept in
+                            arrival order, the caller delivering one per tick (below)
   StatusDecoder             status -> sensor bundle, checks, counters, watchdog
   CommandEncoder            motor torques + link status -> dreamer_command_t
   LcmPublisherSystem        -> command channel, every command_period, at offset
@@ -35,6 +37,22 @@ the last good bundle stays on the output. Messages are told apart by their seque
 number: a gap counts as missed messages (lost on the link, or two arriving between
 two ticks, the older one superseded).
 
+Delivery. The default subscriber holds the newest message only, and a DrakeLcm
+subscription itself queues one unhandled message: when the controller falls behind
+the robot (a tick longer than the robot's status period), the statuses that arrive
+meanwhile are lost, so the estimator skips samples and reads others twice. Its
+start-up calibration then averages an uneven subset of the robot's settling motion.
+Measured in the two-process rehearsal on a 2-core machine at real-time x0.37: 55 %
+of the statuses missed, and in one run of three the accelerometer bias came out
+0.035 m/s^2 off (a 0.2 deg tilt error, 3-8 mm of CoM error for the rest of the run).
+With status_inbox=True (the controller process with --clock status) every status is
+queued (StatusInbox, its own LCM subscription with a deep queue) and the real-time
+loop calls DeliverStatusUpTo(context, utime) before each tick: the tick reads the
+status its schedule waited for (the newest one not newer than utime), the later ones
+stay queued. Same machine and load: 0.4 % missed, each one a status that came after
+the tick that needed it had gone ahead without it. A status lost on the link is a
+sequence gap, as before.
+
 Watchdog: when no valid status has been seen for watchdog_timeout (default 20 ms),
 the link state becomes "stale", the trip is counted and timed, and the encoder
 publishes MODE_DAMP (zero torques) until valid statuses return. Before the first
@@ -48,6 +66,7 @@ the whole-body controller reads the estimate at tick k+1, so with pipeline_ticks
 (default) it is the status the decoder delivered one decoder tick before.
 """
 
+from collections import deque
 from dataclasses import dataclass, field, replace
 import math
 
@@ -60,7 +79,7 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubsc
 from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t
 from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, REJECT_REASONS, STATUS_CHANNEL, MessageError, command_from_torques,
-    decode_status, status_present, utime_of)
+    decode_status, peek_status, status_present, utime_of)
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
 
@@ -233,6 +252,95 @@ class StatusDecoder(LeafSystem):
         state.get_mutable_abstract_state(self._link).set_value(replace(link, **changes))
 
 
+class StatusInbox(LeafSystem):
+    """The status channel's messages in arrival order; the caller delivers them
+    (DeliverUpTo), one tick at a time, outside a simulator step.
+
+      out  status   AbstractValue[dreamer_status_t]: the message delivered last
+
+    Why its own LCM instance: a DrakeLcm subscription queues one unhandled message
+    (measured: a receiver that handles LCM every 20 ms gets 114 of 2000 messages sent
+    at 1 kHz), so the statuses that arrive during a long controller tick are lost
+    before anyone can read them. The inbox subscribes through the lcm package's
+    LCM (same URL) with a queue of `capacity` messages, and Pump() moves them into
+    its own queue (at most `capacity`, the oldest dropped: a sequence gap for the
+    decoder). That queue is the link's I/O buffer, outside the context, like
+    LcmSubscriberSystem's received message; what the diagram reads is the delivered
+    message in the context. Messages too short to carry a time stamp, or that do not
+    decode, are counted (undecodable) and dropped.
+
+    lcm: an LCM URL (not memq://: that would be a queue of its own, which the other
+    end's DrakeLcm never reaches) or an lcm.LCM instance."""
+
+    def __init__(self, lcm, channel: str, capacity: int = 1000):
+        super().__init__()
+        import lcm as lcm_package
+        if not (isinstance(capacity, int) and capacity >= 1):
+            raise ValueError(f"StatusInbox.capacity: an int >= 1, got {capacity!r}")
+        if isinstance(lcm, str):
+            if lcm.startswith("memq"):
+                raise ValueError(f"StatusInbox: {lcm!r} is a queue private to one LCM "
+                                 "instance; give the lcm.LCM instance the other end uses")
+            lcm = lcm_package.LCM(lcm)
+        self._lcm = lcm
+        self._queue = deque(maxlen=capacity)
+        self._observers = []
+        self.undecodable = 0
+        self._subscription = lcm.subscribe(channel, self._OnMessage)
+        self._subscription.set_queue_capacity(capacity)
+        self._delivered = self.DeclareAbstractState(AbstractValue.Make(dreamer_status_t()))
+        self.DeclareStateOutputPort("status", self._delivered)
+
+    def AddObserver(self, handler) -> None:
+        """handler(data: bytes) is called for every message, as Pump handles it."""
+        self._observers.append(handler)
+
+    def _OnMessage(self, channel, data: bytes) -> None:
+        try:  # never raise into LCM's C callback
+            utime, _ = peek_status(data)
+            self._queue.append((utime, bytes(data)))
+        except Exception:
+            self.undecodable += 1
+        for handler in self._observers:
+            try:
+                handler(data)
+            except Exception:
+                pass
+
+    def Pump(self, timeout_ms: int = 0) -> int:
+        """Handles every message LCM has received for the inbox, waiting up to
+        timeout_ms for the first; returns how many."""
+        n = 0
+        while self._lcm.handle_timeout(int(timeout_ms) if n == 0 else 0) > 0:
+            n += 1
+        return n
+
+    def queued(self) -> int:
+        return len(self._queue)
+
+    def DeliverUpTo(self, context, utime_max: float) -> bool:
+        """Pumps, then delivers the newest queued message stamped at or before
+        utime_max (math.inf: the newest of all); the older ones are superseded, the
+        newer stay queued. Returns whether a message was delivered."""
+        self.Pump()
+        current = context.get_abstract_state(self._delivered).get_value()
+        chosen = None
+        while self._queue and self._queue[0][0] <= utime_max:
+            utime, data = self._queue.popleft()
+            if status_present(current) and utime <= current.utime:
+                continue  # not newer than what was delivered (a late duplicate)
+            chosen = data
+        if chosen is None:
+            return False
+        try:
+            msg = dreamer_status_t.decode(chosen)
+        except Exception:
+            self.undecodable += 1
+            return False
+        context.get_mutable_abstract_state(self._delivered).set_value(msg)
+        return True
+
+
 class CommandEncoder(LeafSystem):
     """Motor torques + link status -> dreamer_command_t (MODE_RUN, or MODE_DAMP with
     zero torques when the link is not "ok" or a torque is not finite).
@@ -276,7 +384,7 @@ class HardwareInterface(Diagram):
     memq://) or an LCM URL."""
 
     def __init__(self, lcm=None, config: HardwareInterfaceConfig | None = None,
-                 pump_lcm: bool = True):
+                 pump_lcm: bool = True, status_inbox: bool = False):
         super().__init__()
         self.config = config or HardwareInterfaceConfig()
         self.config.Validate()
@@ -288,9 +396,17 @@ class HardwareInterface(Diagram):
         self.lcm_interface = None
         if pump_lcm:
             self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-        self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(
-            channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
-            use_cpp_serializer=False))
+        if status_inbox and pump_lcm:
+            raise ValueError("HardwareInterface: status_inbox needs pump_lcm=False (the "
+                             "caller handles LCM and delivers the statuses)")
+        self.inbox = None
+        if status_inbox:
+            self.inbox = self.subscriber = b.AddNamedSystem(
+                "status_inbox", StatusInbox(lcm.get_lcm_url(), c.status_channel))
+        else:
+            self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(
+                channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
+                use_cpp_serializer=False))
         self.decoder = b.AddNamedSystem("status_decoder", StatusDecoder(c))
         self.encoder = b.AddNamedSystem("command_encoder", CommandEncoder(c))
         self.publisher = b.AddNamedSystem("command_publisher", LcmPublisherSystem.Make(
@@ -308,15 +424,41 @@ class HardwareInterface(Diagram):
         b.BuildInto(self)
         self.set_name("hardware_interface")
 
+    def HandleSubscriptions(self, timeout_ms: int = 0) -> int:
+        """Handles the LCM messages waiting, blocking up to timeout_ms for the first
+        status (with status_inbox: the inbox's LCM first, then the DrakeLcm's without
+        waiting). The real-time loop's pump. Returns the number handled."""
+        if self.inbox is None:
+            return self.lcm.HandleSubscriptions(int(timeout_ms))
+        return self.inbox.Pump(timeout_ms) + self.lcm.HandleSubscriptions(0)
+
+    def SubscribeStatus(self, handler) -> None:
+        """handler(data: bytes) for every status message as it is handled."""
+        if self.inbox is None:
+            self.lcm.Subscribe(self.config.status_channel, handler)
+        else:
+            self.inbox.AddObserver(handler)
+
     def ReceiveNow(self, root_context, timeout_ms: int = 0) -> int:
         """Handles the LCM messages waiting (blocking up to timeout_ms for the first)
         and stores the newest status in the subscriber at once, outside a simulator
         step (before the first tick: the Simulator only pumps LCM after a step's
         updates). Returns the number of messages handled."""
-        n = self.lcm.HandleSubscriptions(int(timeout_ms))
+        n = self.HandleSubscriptions(timeout_ms)
         ctx = self.subscriber.GetMyMutableContextFromRoot(root_context)
-        self.subscriber.ExecuteForcedEvents(ctx, publish=False)
+        if self.inbox is not None:
+            self.inbox.DeliverUpTo(ctx, math.inf)
+        else:
+            self.subscriber.ExecuteForcedEvents(ctx, publish=False)
         return n
+
+    def DeliverStatusUpTo(self, root_context, utime_max: float) -> bool:
+        """status_inbox=True: delivers the newest queued status stamped at or before
+        utime_max (see StatusInbox.DeliverUpTo), for the tick about to run."""
+        if self.inbox is None:
+            raise RuntimeError("DeliverStatusUpTo: built without status_inbox")
+        return self.inbox.DeliverUpTo(self.inbox.GetMyMutableContextFromRoot(root_context),
+                                      utime_max)
 
     def NewestStatus(self, root_context):
         return self.subscriber.get_output_port().Eval(
@@ -335,4 +477,5 @@ class HardwareInterface(Diagram):
 
 
 __all__ = ["HardwareInterface", "HardwareInterfaceConfig", "LinkStatus", "StatusDecoder",
+           "StatusInbox",
            "CommandEncoder", "LINK_STATES", "DEFAULT_LCM_URL", "REJECT_REASONS"]

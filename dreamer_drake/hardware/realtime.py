@@ -25,7 +25,9 @@ Two schedules say when a tick is due:
                   its watchdog then trips in robot time). max_lead 0: never waits.
   StatusSchedule  the controller's default (--clock status): tick j is due as soon as
                   the robot's status of the sample it reads has arrived (robot time
-                  t_j - tick, the direct diagram's timing), or else at the time that
+                  t_j - tick, the direct diagram's timing; with a HardwareInterface
+                  built with status_inbox, that is the status the tick reads, the
+                  newer ones staying queued: NeededUtime), or else at the time that
                   status would have come had the robot kept the rate since its newest
                   status, plus `grace`. So the controller follows the robot's clock:
                   on hardware it ticks right on the status (the least latency), and a
@@ -244,6 +246,11 @@ class StatusSchedule:
     def Start(self, t_start: float, t_first: float) -> None:
         self.wall.Start(t_start, t_first)
 
+    def NeededUtime(self, t_j: float) -> float:
+        """The robot's time stamp (us) of the status tick t_j reads (t_j - tick), plus
+        half a tick against rounding: the newest status at or before it is the one."""
+        return (t_j - 0.5 * self.tick + self.time_offset) * 1e6
+
     def Due(self, j: int, t_j: float):
         if self.newest is None:
             return self.wall.Due(j, t_j)
@@ -261,11 +268,15 @@ class StatusSchedule:
 
 
 class PacedLoop:
-    """See the module docstring. on_tick(j, t_j, due, wall_begin, wall_end, status) is
-    called after every tick; return False from it to stop."""
+    """See the module docstring. lcm: what it pumps, anything with
+    HandleSubscriptions(timeout_ms) (a DrakeLcm, or a HardwareInterface built with
+    status_inbox). before_tick(j, t_j) is called when tick j is due,
+    right before it runs (e.g. to deliver the status it reads); on_tick(j, t_j, due,
+    wall_begin, wall_end, status) after every tick; return False from it to stop."""
 
     def __init__(self, simulator, lcm, tick: float, *, schedule=None,
-                 publish_offset: float = 1e-6, on_tick=None, keep_samples: int = 200000):
+                 publish_offset: float = 1e-6, on_tick=None, before_tick=None,
+                 keep_samples: int = 200000):
         if not tick > 0:
             raise ValueError("tick must be > 0")
         self.simulator = simulator
@@ -274,6 +285,7 @@ class PacedLoop:
         self.schedule = schedule or WallSchedule()
         self.offset = float(publish_offset)
         self.on_tick = on_tick
+        self.before_tick = before_tick
         self.keep = keep_samples
         self.stop_requested = False
         self.stats = LoopStats()
@@ -317,6 +329,8 @@ class PacedLoop:
             lateness = self.schedule.Late(begin, due, t_j, s)
             if lateness > self.tick:
                 s.late_starts += 1
+            if self.before_tick is not None:
+                self.before_tick(j, t_j)
             status = sim.AdvanceTo(t_j + self.offset)
             end = time.perf_counter()
             s.ticks += 1
