@@ -10,10 +10,13 @@ published every plant period) until the first valid MODE_RUN command arrives
 (--wait-timeout), then runs from t = 0 for --duration (default the scenario's).
 
 Pacing: the wall clock at --realtime-rate; but on a machine too slow to run both
-processes in real time, it does not run more than --max-lead-ms (default 25) ahead of
+processes in real time, it does not run more than --max-lead-ms (default 10) ahead of
 the controller's newest command (it waits for it, at most 20 ms after that command
 arrived): the controller, which follows the robot's clock, would otherwise fall behind
-for good. --max-lead-ms 0 never waits, as a real robot.
+for good. The controller reads every status in order, so this lead is what the
+rehearsal adds to the status -> command latency (in robot time): 10 ms, two
+controller periods at 200 Hz (measured at 200 Hz, real-time x0.6: latency median 5.6
+ms with an 8 ms lead, 30 ms with 25). --max-lead-ms 0 never waits, as a real robot.
 
 Its own watchdog (the motor server's): no valid command for --watchdog-ms (default
 50) -> joint damping on every motor for --damp-s (default 2) -> motors off (latched).
@@ -56,10 +59,10 @@ def add_arguments(parser):
                         help="clock rate against the wall clock (default 1)")
     parser.add_argument("--status-channel", default=None, help="default DREAMER_STATUS")
     parser.add_argument("--command-channel", default=None, help="default DREAMER_COMMAND")
-    parser.add_argument("--max-lead-ms", type=float, default=25.0,
+    parser.add_argument("--max-lead-ms", type=float, default=10.0,
                         help="rehearsal on a slow machine: do not run more than this far "
                         "ahead of the newest command (waiting at most 20 ms for it; "
-                        "0: never wait, as a real robot; default 25)")
+                        "0: never wait, as a real robot; default 10)")
     parser.add_argument("--quiet", action="store_true", help="no periodic status line")
 
 

@@ -381,6 +381,18 @@ def test_status_inbox_late_duplicate_and_undecodable():
     assert side.tick(math.inf) == (True, 5.0)
 
 
+def test_status_inbox_lag_bound():
+    side = InboxSide()
+    for k in range(1, 61):
+        side.publish(k)
+    ctx = side.inbox.GetMyMutableContextFromRoot(side.context)
+    # Asked for status 1 with 60 queued and a 50 ms bound: status 10 (60 - 50).
+    assert side.inbox.DeliverUpTo(ctx, 1500, max_lag_us=50000)
+    assert side.inbox.get_output_port().Eval(
+        side.inbox.GetMyContextFromRoot(side.context)).sequence == 10
+    assert side.inbox.queued() == 50
+
+
 def test_status_inbox_capacity_drops_the_oldest():
     side = InboxSide(capacity=3)
     for k in range(1, 6):

@@ -49,7 +49,8 @@ With status_inbox=True (the controller process with --clock status) every status
 queued (StatusInbox, its own LCM subscription with a deep queue) and the real-time
 loop calls DeliverStatusUpTo(context, utime) before each tick: the tick reads the
 status its schedule waited for (the newest one not newer than utime), the later ones
-stay queued. Same machine and load: 0.4 % missed, each one a status that came after
+stay queued, but never more than max_status_lag (50 ms) behind the newest. Same
+machine and load: 0.4 % missed, each one a status that came after
 the tick that needed it had gone ahead without it. A status lost on the link is a
 sequence gap, as before.
 
@@ -103,9 +104,15 @@ class HardwareInterfaceConfig:
     # Decoder ticks between the status the estimator reads and the torques computed
     # from it (the ControllerSystem's estimator -> controller pipeline).
     pipeline_ticks: int = 1
+    # With status_inbox: a tick never reads a status more than this (s) older than
+    # the newest received; older ones are skipped (a controller too slow for the
+    # robot then loses samples but not its bound on latency). The robot's watchdog
+    # time: torques answering an older status are of no use.
+    max_status_lag: float = 0.050
 
     def Validate(self, where="hardware_interface"):
-        for name in ("status_period", "command_period", "watchdog_timeout"):
+        for name in ("status_period", "command_period", "watchdog_timeout",
+                     "max_status_lag"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"{where}.{name}: must be > 0 s, got {v}")
@@ -318,11 +325,14 @@ class StatusInbox(LeafSystem):
     def queued(self) -> int:
         return len(self._queue)
 
-    def DeliverUpTo(self, context, utime_max: float) -> bool:
+    def DeliverUpTo(self, context, utime_max: float, max_lag_us: float = math.inf) -> bool:
         """Pumps, then delivers the newest queued message stamped at or before
-        utime_max (math.inf: the newest of all); the older ones are superseded, the
+        utime_max (math.inf: the newest of all), or at or before the newest queued
+        stamp minus max_lag_us when that is later; the older ones are superseded, the
         newer stay queued. Returns whether a message was delivered."""
         self.Pump()
+        if self._queue:
+            utime_max = max(utime_max, self._queue[-1][0] - max_lag_us)
         current = context.get_abstract_state(self._delivered).get_value()
         chosen = None
         while self._queue and self._queue[0][0] <= utime_max:
@@ -458,7 +468,7 @@ class HardwareInterface(Diagram):
         if self.inbox is None:
             raise RuntimeError("DeliverStatusUpTo: built without status_inbox")
         return self.inbox.DeliverUpTo(self.inbox.GetMyMutableContextFromRoot(root_context),
-                                      utime_max)
+                                      utime_max, self.config.max_status_lag * 1e6)
 
     def NewestStatus(self, root_context):
         return self.subscriber.get_output_port().Eval(
