@@ -404,15 +404,6 @@ def test_follow_hand_velocity_goal_law():
     np.testing.assert_allclose(v, [0.0, -0.5], atol=1e-12)
     task.SetParameter("deadband", 0.0)
     np.testing.assert_allclose(task.VelocityGoal(np.array([0.02, 0.0])), [0.1, 0.0])
-    # The reverse limit applies only against the heading (yaw 90 deg: forward is +y).
-    task.SetParameter("max_reverse_velocity", 0.2)
-    np.testing.assert_allclose(task.VelocityGoal(np.array([0.0, -0.3]), math.pi / 2),
-                               [0.0, -0.2], atol=1e-12)
-    np.testing.assert_allclose(task.VelocityGoal(np.array([0.0, 0.3]), math.pi / 2),
-                               [0.0, 0.5], atol=1e-12)
-    # Sideways (perpendicular to the heading) is not backing.
-    np.testing.assert_allclose(task.VelocityGoal(np.array([0.3, 0.0]), math.pi / 2),
-                               [0.5, 0.0], atol=1e-12)
     with pytest.raises(ValueError, match="hand_base task"):
         BaseFollowHandTask(kp=1.0, kd=1.0, hand_task=ComTask(kp=1.0, kd=1.0))
 

@@ -32,10 +32,7 @@ from dreamer_drake.tasks.base_task import BaseTask
 
 class BaseFollowHandTask(BaseTask):
     # deadband: m of hand displacement ignored; heading_kp: 1/s^2 of the heading hold.
-    # max_reverse_velocity: m/s, the speed limit while backing (the velocity goal
-    # against the base's heading); inf: max_velocity alone.
-    extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01, "heading_kp": 0.0,
-                        "max_reverse_velocity": math.inf}
+    extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01, "heading_kp": 0.0}
 
     def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
         # hand_task: the HandBaseTask whose goal is the hand's rest point (read at each
@@ -58,23 +55,20 @@ class BaseFollowHandTask(BaseTask):
         d_B = R.T @ (p_H - X.translation()) - goal
         return (R @ d_B)[:2]
 
-    def VelocityGoal(self, d, yaw: float = 0.0) -> np.ndarray:
-        """v_goal for the hand displacement d (planar, world axes), the base heading
-        yaw (for the reverse speed limit)."""
+    def VelocityGoal(self, d) -> np.ndarray:
+        """v_goal for the hand displacement d (planar, world axes)."""
         n = float(np.linalg.norm(d))
         db = self._params["deadband"]
         if n <= db:
             return np.zeros(2)
         v = self.kp * (n - db) * d / n
         vmax = self._params["max_velocity"]
-        if v @ np.array([math.cos(yaw), math.sin(yaw)]) < 0.0:
-            vmax = min(vmax, self._params["max_reverse_velocity"])
         speed = float(np.linalg.norm(v))
         return v * (vmax / speed) if speed > vmax else v
 
     def Command(self, tick, kin):
         d = self.HandDisplacement(tick)
-        v_goal = self.VelocityGoal(d, float(kin.x[2]))
+        v_goal = self.VelocityGoal(d)
         u = self.kd * (np.array([v_goal[0], v_goal[1], 0.0]) - kin.xd)
         yaw_goal = self.GoalAt(tick).position(tick.t)[2]
         u[2] += self._params["heading_kp"] * math.remainder(yaw_goal - kin.x[2], 2 * math.pi)
