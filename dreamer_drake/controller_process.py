@@ -138,6 +138,8 @@ class _Watch:
         self._next_print = time.perf_counter() + print_every
         self._trips_seen = 0
         self._recover_seen = 0
+        self._lag_seen = 0
+        self._next_lag_print = 0.0
         self._window = []
         self.schedule = None  # a StatusSchedule to feed
 
@@ -174,6 +176,15 @@ class _Watch:
             print(f"[controller] t = {t:8.3f} s  WATCHDOG: no valid status for more than "
                   f"{1e3 * self.config.watchdog_timeout:g} ms -> sending DAMP "
                   f"(trip {link.watchdog_trips})", file=sys.stderr, flush=True)
+        inbox = self.hw.inbox
+        if inbox is not None and inbox.lag_skips > self._lag_seen and end >= self._next_lag_print:
+            # Printed even with --quiet: the estimator then steps over skipped samples.
+            self._next_lag_print = end + 1.0
+            print(f"[controller] t = {t:8.3f} s  LAGGING: more than "
+                  f"{1e3 * self.config.max_status_lag:g} ms behind the robot's newest status, "
+                  f"{inbox.lag_skips - self._lag_seen} statuses skipped (this machine is too "
+                  f"slow for the controller period)", file=sys.stderr, flush=True)
+            self._lag_seen = inbox.lag_skips
         if len(link.recover_times) > self._recover_seen:
             self._recover_seen = len(link.recover_times)
             print(f"[controller] t = {t:8.3f} s  status back: sending RUN", file=sys.stderr,
@@ -295,6 +306,7 @@ def main(args) -> int:
         "statuses_received": link.received, "statuses_valid": link.valid,
         "statuses_missed": link.missed, "commands": watch.commands,
         "statuses_undecodable": hw.inbox.undecodable if hw.inbox is not None else None,
+        "statuses_skipped_for_lag": hw.inbox.lag_skips if hw.inbox is not None else None,
         "damp_commands": watch.damp_commands, "trip_times_s": list(link.trip_times),
         "recover_times_s": list(link.recover_times),
         "last_valid_status_time_s": None if math.isnan(link.last_valid_time)

@@ -391,6 +391,11 @@ def test_status_inbox_lag_bound():
     assert side.inbox.get_output_port().Eval(
         side.inbox.GetMyContextFromRoot(side.context)).sequence == 10
     assert side.inbox.queued() == 50
+    # Without the bound the tick would have read 1: 1..9 were passed over for it.
+    assert side.inbox.lag_skips == 9
+    # Within the bound nothing counts: 11 and 12 queued, the tick asks for 12.
+    assert side.inbox.DeliverUpTo(ctx, 12500, max_lag_us=50000)
+    assert side.inbox.lag_skips == 9
 
 
 def test_status_inbox_capacity_drops_the_oldest():

@@ -210,9 +210,12 @@ def test_nominal_balance_for_10_s(nominal):
     # real-time x0.36 (a CPU hog beside the test): 172 missed, 350 deadline ticks of
     # 10300; with the newest-only DrakeLcm subscription it was 5306 missed.
     print(f"statuses: {c['statuses_valid']} valid, {c['statuses_missed']} missed, "
-          f"{c['loop_deadline_ticks']} deadline ticks")
+          f"{c['loop_deadline_ticks']} deadline ticks, {c['statuses_skipped_for_lag']} "
+          f"skipped for the 50 ms lag bound")
     assert c["statuses_undecodable"] == 0
-    assert c["statuses_missed"] <= c["loop_deadline_ticks"], c
+    # (or, after a stall of the controller longer than the robot's patience, passed
+    # over for the lag bound)
+    assert c["statuses_missed"] <= c["loop_deadline_ticks"] + c["statuses_skipped_for_lag"], c
 
 
 def test_controller_watchdog_when_the_robot_stops(nominal):

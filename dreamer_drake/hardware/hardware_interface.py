@@ -293,6 +293,7 @@ class StatusInbox(LeafSystem):
         self._queue = deque(maxlen=capacity)
         self._observers = []
         self.undecodable = 0
+        self.lag_skips = 0  # statuses passed over for the lag bound (the caller too slow)
         self._subscription = lcm.subscribe(channel, self._OnMessage)
         self._subscription.set_queue_capacity(capacity)
         self._delivered = self.DeclareAbstractState(AbstractValue.Make(dreamer_status_t()))
@@ -331,15 +332,22 @@ class StatusInbox(LeafSystem):
         stamp minus max_lag_us when that is later; the older ones are superseded, the
         newer stay queued. Returns whether a message was delivered."""
         self.Pump()
+        asked = utime_max
         if self._queue:
             utime_max = max(utime_max, self._queue[-1][0] - max_lag_us)
         current = context.get_abstract_state(self._delivered).get_value()
-        chosen = None
+        chosen, passed = None, []
         while self._queue and self._queue[0][0] <= utime_max:
             utime, data = self._queue.popleft()
             if status_present(current) and utime <= current.utime:
                 continue  # not newer than what was delivered (a late duplicate)
-            chosen = data
+            if chosen is not None:
+                passed.append(chosen_utime)
+            chosen, chosen_utime = data, utime
+        if chosen is not None and chosen_utime > asked:
+            # Passed over for the bound: those later than asked, and the one asked for.
+            later = sum(1 for u in passed if u > asked)
+            self.lag_skips += later + (1 if len(passed) > later else 0)
         if chosen is None:
             return False
         try:
