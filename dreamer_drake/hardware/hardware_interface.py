@@ -50,9 +50,9 @@ queued (StatusInbox, its own LCM subscription with a deep queue) and the real-ti
 loop calls DeliverStatusUpTo(context, utime) before each tick: the tick reads the
 status its schedule waited for (the newest one not newer than utime), the later ones
 stay queued, but never more than max_status_lag (50 ms) behind the newest. Same
-machine and load: 0.4 % missed, each one a status that came after
-the tick that needed it had gone ahead without it. A status lost on the link is a
-sequence gap, as before.
+machine and load: 0.4-1.7 % missed, each one a status that came after the tick that
+needed it had gone ahead without it. A status lost on the link is a sequence gap, as
+before.
 
 Watchdog: when no valid status has been seen for watchdog_timeout (default 20 ms),
 the link state becomes "stale", the trip is counted and timed, and the encoder
