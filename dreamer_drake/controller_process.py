@@ -201,7 +201,7 @@ class _Watch:
         return True
 
 
-def _wait_first_status(hw, context, lcm, timeout, channel, url):
+def _wait_first_status(hw, context, timeout, channel, url):
     from dreamer_drake.hardware.messages import MessageError, decode_status, status_present
     deadline = None if timeout == 0 else time.perf_counter() + timeout
     print(f"[controller] waiting for status on {channel} at {url} ...", file=sys.stderr,
@@ -256,7 +256,7 @@ def main(args) -> int:
     watch = _Watch(hw, context, hw_config, quiet=args.quiet)
     hw.SubscribeStatus(watch.OnStatus)
     simulator.Initialize()
-    first = _wait_first_status(hw, context, lcm, args.wait_timeout, hw_config.status_channel, url)
+    first = _wait_first_status(hw, context, args.wait_timeout, hw_config.status_channel, url)
     if first is None:
         print(f"[controller] no valid status on {hw_config.status_channel} at {url} within "
               f"{args.wait_timeout:g} s", file=sys.stderr)

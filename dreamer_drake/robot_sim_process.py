@@ -15,8 +15,9 @@ the controller's newest command (it waits for it, at most 20 ms after that comma
 arrived): the controller, which follows the robot's clock, would otherwise fall behind
 for good. The controller reads every status in order, so this lead is what the
 rehearsal adds to the status -> command latency (in robot time): 10 ms, two
-controller periods at 200 Hz (measured at 200 Hz, real-time x0.6: latency median 5.6
-ms with an 8 ms lead, 30 ms with 25). --max-lead-ms 0 never waits, as a real robot.
+controller periods at 200 Hz (link_benchmark at 200 Hz on a 2-core machine, real-time
+x0.55-0.64: latency median 8.3 ms with the 10 ms lead, 30 ms with 25). --max-lead-ms 0
+never waits, as a real robot.
 
 Its own watchdog (the motor server's): no valid command for --watchdog-ms (default
 50) -> joint damping on every motor for --damp-s (default 2) -> motors off (latched).
