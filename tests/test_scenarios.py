@@ -23,7 +23,7 @@ from pydrake.systems.analysis import Simulator
 
 from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE
 from dreamer_drake.scenario.metrics_probe import SIGNAL
-from dreamer_drake.scenario.run import build, make_skills, run
+from dreamer_drake.scenario.run import build, make_robot, make_skills, run
 from dreamer_drake.scenario.scenario import METRIC_NAMES, Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,6 +44,14 @@ def test_scenario_loads_and_its_skills_build(path):
     skills = make_skills(scenario)
     assert scenario.initial_skill in skills
     assert scenario.duration > RUN_S
+
+
+def _robot_weight(scenario) -> float:
+    """m g of the simulated plant's robot (its mass properties, not its contacts)."""
+    sim = make_robot(scenario).sim
+    ctx = sim.plant.CreateDefaultContext()
+    g = -sim.plant.gravity_field().gravity_vector()[2]
+    return sim.plant.CalcTotalMass(ctx, [sim.model_instance]) * g
 
 
 @pytest.mark.slow
@@ -71,6 +79,14 @@ def test_scenario_runs_for_1s(path):
     assert np.all(np.isfinite(result.torques))
     valid = result.signals[SIGNAL["status_valid"]]
     assert valid[-1] == 1.0, "the controller's input is invalid at the end of the run"
+    # The probe's per-wheel signals: the slip's max is the largest per-wheel magnitude,
+    # and standing still (no disturbance acts in the first second) the wheels' loads
+    # from the contact results carry the plant's weight.
+    y = result.signals
+    slips = np.abs([y[SIGNAL[f"wheel_{i}_slip"]] for i in range(3)])
+    assert np.allclose(slips.max(axis=0), y[SIGNAL["wheel_slip"]])
+    loads = sum(y[SIGNAL[f"wheel_{i}_load"]][-1] for i in range(3))
+    assert loads == pytest.approx(_robot_weight(scenario), rel=0.01), loads
 
 
 # --------------------------------------------------------------------------------------

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import LeafSystem
 
 from dreamer_drake.constraints import MakeDreamerConstraints
@@ -19,7 +20,14 @@ SIGNALS = ("com_x", "com_y", "centroid_x", "centroid_y",
            "hand_base_goal_x", "hand_base_goal_y", "hand_base_goal_z",
            "base_x", "base_y", "base_z", "base_vx", "base_vy", "tilt_deg",
            "wheel_slip", "posture_error", "saturated", "status_valid", "base_yaw",
-           "hand_force_x", "hand_force_y", "hand_force_z", "contact_bounds_held")
+           "hand_force_x", "hand_force_y", "hand_force_z", "contact_bounds_held",
+           # Per wheel (WHEEL_JOINTS order): the true slip along the rolling direction
+           # (signed, m/s), the contact's load along the true terrain normal (N; NaN
+           # without contact results), and the slip the controller's state implied
+           # (rad/s of wheel speed, traction_control.py).
+           "wheel_0_slip", "wheel_1_slip", "wheel_2_slip",
+           "wheel_0_load", "wheel_1_load", "wheel_2_load",
+           "wheel_0_slip_seen", "wheel_1_slip_seen", "wheel_2_slip_seen")
 SIGNAL = {name: k for k, name in enumerate(SIGNALS)}
 
 
@@ -27,9 +35,11 @@ class MetricsProbe(LeafSystem):
     """Reads the true state (control-model layout), the true terrain normals, the active
     skill and the controller status; evaluates the control model's kinematics on the
     TRUE state: the CoM, the wheel-contact centroid and the rolling-constraint residual
-    (the slip speed of each wheel's contact along its rolling direction)."""
+    (the slip speed of each wheel's contact along its rolling direction); with
+    `wheel_bodies` (per wheel, the plant's body indices that touch the ground: its
+    rollers), each wheel's load from the contact results."""
 
-    def __init__(self, model):
+    def __init__(self, model, wheel_bodies=None):
         super().__init__()
         self._model = model
         self._ctx = model.plant.CreateDefaultContext()
@@ -40,6 +50,11 @@ class MetricsProbe(LeafSystem):
         self._skill = self.DeclareAbstractInputPort("skill", AbstractValue.Make(Skill("none")))
         self._status = self.DeclareAbstractInputPort("task_status", AbstractValue.Make(ControlStatus()))
         self._q_post = model.indices.q_indices(UPPER_BODY_JOINTS)
+        self._wheel_of_body = {}
+        if wheel_bodies is not None:
+            self._wheel_of_body = {b: i for i, bodies in enumerate(wheel_bodies) for b in bodies}
+            self._contacts = self.DeclareAbstractInputPort(
+                "contact_results", AbstractValue.Make(ContactResults()))
         self.DeclareVectorOutputPort("signals", len(SIGNALS), self._Calc)
 
     def _Calc(self, context, output):
@@ -75,7 +90,13 @@ class MetricsProbe(LeafSystem):
         y[19:21] = v[m.indices.base_v[3:5]]
         z = X_WB.rotation().matrix()[:, 2]
         y[21] = math.degrees(math.acos(max(-1.0, min(1.0, z[2]))))
-        y[22] = float(np.max(np.abs(rows.J[self._rolling] @ v)))
+        slip = rows.J[self._rolling] @ v
+        y[22] = float(np.max(np.abs(slip)))
+        first = SIGNAL["wheel_0_slip"]
+        y[first:first + len(slip)] = slip
+        if self._wheel_of_body:
+            y[SIGNAL["wheel_0_load"]:SIGNAL["wheel_0_load"] + 3] = self._Loads(
+                context, self._normals.Eval(context).reshape(3, 3))
         status = self._status.Eval(context)
         y[24] = 1.0 if status.saturated else 0.0
         y[25] = 1.0 if status.valid else 0.0
@@ -85,4 +106,18 @@ class MetricsProbe(LeafSystem):
             y[27:30] = status.hand_force
         # The number of wheel force bounds the contact-force level held.
         y[30] = float(len(status.contact_bounds_held))
+        if len(status.wheel_slip) == 3:
+            y[SIGNAL["wheel_0_slip_seen"]:SIGNAL["wheel_0_slip_seen"] + 3] = status.wheel_slip
         output.SetFromVector(y)
+
+    def _Loads(self, context, normals):
+        """Per wheel, the ground's force on its rollers along its terrain normal (N)."""
+        loads = np.zeros(3)
+        results = self._contacts.Eval(context)
+        for k in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(k)
+            for body, sign in ((info.bodyB_index(), 1.0), (info.bodyA_index(), -1.0)):
+                wheel = self._wheel_of_body.get(body)
+                if wheel is not None:  # the force on B is contact_force(); on A its opposite
+                    loads[wheel] += sign * float(normals[wheel] @ info.contact_force())
+        return loads

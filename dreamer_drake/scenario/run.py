@@ -94,7 +94,10 @@ def AddScenarioSystems(builder, scenario, robot, controller, model, skills, mesh
     builder.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
     builder.Connect(disturbances.GetOutputPort("spatial_forces"),
                     robot.GetInputPort("external_forces"))
-    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(model))
+    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(
+        model, [[b.index() for b in wheel] for wheel in robot.sim.rollers]))
+    builder.Connect(robot.GetOutputPort("contact_results"),
+                    probe.GetInputPort("contact_results"))
     builder.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
     builder.Connect(robot.GetOutputPort("true_terrain_normals"),
                     probe.GetInputPort("true_terrain_normals"))
