@@ -91,6 +91,9 @@ def test_the_torque_meets_every_bound(model, light):
         assert np.all(np.abs(r.tau) <= limits)
         new_loads, _, qdd, _ = wheel_loads(model, q, v, r.tau)
         assert np.all(new_loads >= LOAD - 1e-3), new_loads
+        # The loads the status reports (the controller's own operators) are the
+        # independent solve's for the torque sent.
+        np.testing.assert_allclose(r.status.wheel_loads, new_loads, rtol=1e-6, atol=1e-4)
         for name in r.status.contact_bounds_held:
             wheel = int(name.split(".")[0][-1])
             assert new_loads[wheel] == pytest.approx(LOAD, abs=1e-2)

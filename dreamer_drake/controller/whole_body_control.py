@@ -28,6 +28,7 @@ wraps it in a LeafSystem.
 
 import copy
 from dataclasses import dataclass, field
+import math
 import time
 
 import numpy as np
@@ -99,6 +100,9 @@ class ControlStatus:
     clipped: bool = False  # even the first level alone exceeded the limits
     # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
     wheel_slip: tuple = ()
+    # Per wheel, the load the model predicts for the torque sent (N, -lambda_n of its
+    # normal row; NaN for a wheel without one): compare the plant's contact force.
+    wheel_loads: tuple = ()
     # The external force estimated at the hand (world, N; hand_force_observer.py),
     # empty while the observer is off.
     hand_force: tuple = ()
@@ -314,6 +318,10 @@ class WholeBodyControl:
             tau = tau.copy()
             tau[3:] = 0.0
         result.tau = np.clip(tau, -self.limits, self.limits) if self.apply_torque_limits else tau
+        lam = dyn.ConstraintForces(result.tau)
+        result.status.wheel_loads = tuple(
+            -float(lam[rows.names.index(f"{w}_normal")]) if f"{w}_normal" in rows.names
+            else math.nan for w in WHEEL_JOINTS)
         if timing is not None:
             timing["torque_limits"] = time.perf_counter() - t2
         return result

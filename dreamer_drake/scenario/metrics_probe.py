@@ -27,7 +27,12 @@ SIGNALS = ("com_x", "com_y", "centroid_x", "centroid_y",
            # (rad/s of wheel speed, traction_control.py).
            "wheel_0_slip", "wheel_1_slip", "wheel_2_slip",
            "wheel_0_load", "wheel_1_load", "wheel_2_load",
-           "wheel_0_slip_seen", "wheel_1_slip_seen", "wheel_2_slip_seen")
+           "wheel_0_slip_seen", "wheel_1_slip_seen", "wheel_2_slip_seen",
+           # ... and the load the controller's model predicted (N, ControlStatus).
+           "wheel_0_load_model", "wheel_1_load_model", "wheel_2_load_model",
+           # The simulated person's true force on the hand (N, world; the hand_force_*
+           # above are the controller's estimate of it).
+           "person_force_x", "person_force_y", "person_force_z")
 SIGNAL = {name: k for k, name in enumerate(SIGNALS)}
 
 
@@ -55,6 +60,7 @@ class MetricsProbe(LeafSystem):
             self._wheel_of_body = {b: i for i, bodies in enumerate(wheel_bodies) for b in bodies}
             self._contacts = self.DeclareAbstractInputPort(
                 "contact_results", AbstractValue.Make(ContactResults()))
+        self._person = self.DeclareVectorInputPort("person_force", 3)
         self.DeclareVectorOutputPort("signals", len(SIGNALS), self._Calc)
 
     def _Calc(self, context, output):
@@ -106,6 +112,10 @@ class MetricsProbe(LeafSystem):
             y[27:30] = status.hand_force
         # The number of wheel force bounds the contact-force level held.
         y[30] = float(len(status.contact_bounds_held))
+        if self._person.HasValue(context):
+            y[SIGNAL["person_force_x"]:SIGNAL["person_force_x"] + 3] = self._person.Eval(context)
+        if len(status.wheel_loads) == 3:
+            y[SIGNAL["wheel_0_load_model"]:SIGNAL["wheel_0_load_model"] + 3] = status.wheel_loads
         if len(status.wheel_slip) == 3:
             y[SIGNAL["wheel_0_slip_seen"]:SIGNAL["wheel_0_slip_seen"] + 3] = status.wheel_slip
         output.SetFromVector(y)

@@ -98,6 +98,8 @@ def AddScenarioSystems(builder, scenario, robot, controller, model, skills, mesh
         model, [[b.index() for b in wheel] for wheel in robot.sim.rollers]))
     builder.Connect(robot.GetOutputPort("contact_results"),
                     probe.GetInputPort("contact_results"))
+    builder.Connect(disturbances.GetOutputPort("person_force"),
+                    probe.GetInputPort("person_force"))
     builder.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
     builder.Connect(robot.GetOutputPort("true_terrain_normals"),
                     probe.GetInputPort("true_terrain_normals"))
