@@ -199,3 +199,41 @@ def test_terrain_aided_position_corrects_the_slip_at_the_foot(straddle_run):
     print(f"defaults (terrain-aided and accelerometer-aided): {both[-1] * 1e3:+.1f} mm "
           f"(max {np.abs(both).max() * 1e3:.1f} mm)")
     assert abs(both[-1]) < 0.6 * abs(plain[-1])
+
+
+def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
+    """EstimatorConfig.corner_band: the base on the 16 deg ramp with its rear wheels'
+    centres 6 mm past their first touch of the ramp (a plain disk's, the map's): backing
+    down (base velocity -0.1 m/s along x) they get the board's normal, the front wheel
+    (well up the ramp) the ramp's; standing or driving up all three the ramp's; with the
+    band off (the default) the ramp's whichever way."""
+    from dreamer_drake.estimator.estimator import EstimatorCore
+    from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+    from dreamer_drake.model.terrain import Terrain, TerrainConfig
+    from pydrake.math import RigidTransform, RollPitchYaw
+    model = ControlModel()
+    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
+    a = math.radians(16.0)
+    plant = model.plant
+    ctx = plant.CreateDefaultContext()
+    wheels = [plant.GetJointByName(n).child_body() for n in WHEEL_JOINTS]
+    X = RigidTransform(RollPitchYaw(0.0, -a, 0.0), [0.0, 0.0, 0.0])
+    plant.SetFreeBodyPose(ctx, model.base_body, X)
+    rear_x = plant.EvalBodyPoseInWorld(ctx, wheels[1]).translation()[0]
+    start = terrain.ramp_foot_x - 0.101 * math.tan(a / 2)
+    plant.SetFreeBodyPose(ctx, model.base_body, RigidTransform(
+        X.rotation(), [start + 0.006 - rear_x, 0.0, 0.0]))
+    q = plant.GetPositions(ctx)
+    ramp = np.array([-math.sin(a), 0.0, math.cos(a)])
+    board = np.array([0.0, 0.0, 1.0])
+
+    def normals(band, vx):
+        core = EstimatorCore(model, EstimatorConfig(corner_band=band), terrain=terrain)
+        v = np.zeros(model.nv)
+        v[model.indices.base_v[3]] = vx
+        return core._Normals(q, None, v).reshape(3, 3)
+
+    n = normals(0.015, -0.1)
+    np.testing.assert_allclose(n, [ramp, board, board], atol=1e-12)
+    for band, vx in ((0.015, 0.0), (0.015, 0.1), (0.0, -0.1)):
+        np.testing.assert_allclose(normals(band, vx), [ramp, ramp, ramp], atol=1e-12)

@@ -233,6 +233,10 @@ class EstimatorConfig:
     # open loop): the front wheel's slip at the foot left the odometry 71 mm off; with
     # gain 2 the error after the drive was 2 mm.
     terrain_position_gain: float = 2.0
+    # At the ramp's foot, a wheel coming down within this (m) past its first touch of
+    # the ramp is given the board's normal (Terrain.wheel_normal's corner_band; 0:
+    # off, the ramp's from the first touch whichever way the wheel moves).
+    corner_band: float = 0.0
     terrain_position_step: float = 0.005
     terrain_position_min_slope: float = 0.05
     terrain_position_max: float = 0.05
@@ -303,7 +307,7 @@ class EstimatorConfig:
                      "wheel_deflection", "calibration_max_tilt_deg",
                      "velocity_fusion_gain", "velocity_fusion_bias_gain",
                      "velocity_fusion_gate",
-                     "velocity_fusion_max_slip", "velocity_fusion_tilt_gate"):
+                     "velocity_fusion_max_slip", "velocity_fusion_tilt_gate", "corner_band"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
@@ -692,7 +696,7 @@ class EstimatorCore:
             v[self._J_ang] = omega_world  # linear part: the last good one, p held
         # (neither: orientation, position and twist all held)
         s[L.q], s[L.v] = q, v
-        s[L.normals] = self._Normals(q, centres)
+        s[L.normals] = self._Normals(q, centres, v)
         return s
 
     def _FusedVelocity(self, s, v_odometry, R, acc):
@@ -816,19 +820,27 @@ class EstimatorCore:
         x /= np.linalg.norm(x)
         return np.column_stack([x, _cross(n, x), n])
 
-    def _Normals(self, q, centres=None) -> np.ndarray:
+    def _Normals(self, q, centres=None, v=None) -> np.ndarray:
         """Per-wheel terrain normals at positions q (centres: the wheel centres at q, if
-        already computed)."""
+        already computed; v: the velocities, which tell a wheel leaving the ramp at its
+        foot, EstimatorConfig.corner_band)."""
         if self.terrain is None:
             return np.tile(quat_to_matrix(q[self._quat])[:, 2], 3)
         if centres is None:
             centres = self._WheelCentres(q)
+        band = self.config.corner_band
+        travel = np.zeros(3)
+        if v is not None and band > 0:
+            # The wheel centres' x velocities: the base's twist (world) at each centre.
+            omega, v_base = v[self._J_ang], v[self._J_lin]
+            travel = [float(v_base[0] + _cross(omega, c - q[self._pos])[0]) for c in centres]
         out = []
         wheel_normal = getattr(self.terrain, "wheel_normal", None)
         for i, p in enumerate(centres):
             # A map that knows wheels (model.terrain.Terrain) gives the surface the
             # wheel rolls on; else the normal under its centre.
-            n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius)
+            n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius,
+                                        travel_x=travel[i], corner_band=band)
                            if wheel_normal is not None else self.terrain.normal(p[0], p[1]),
                            float)
             out.append(n / np.linalg.norm(n))

@@ -98,6 +98,11 @@ TERRAIN_STIFFNESS = 1e7
 TERRAIN_DISSIPATION = 50.0
 
 
+# A wheel centre moving down the ramp slower than this (m/s) is not leaving it
+# (wheel_normal's corner band): standing in the corner it keeps the ramp's normal.
+CORNER_MIN_SPEED = 0.01
+
+
 class Terrain:
     """Static description of the built terrain, for metrics and initial poses."""
 
@@ -127,7 +132,8 @@ class Terrain:
         return np.array([0.0, 0.0, 1.0])
 
     def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0,
-                     rolling_x: float = 1.0) -> np.ndarray:
+                     rolling_x: float = 1.0, travel_x: float = 0.0,
+                     corner_band: float = 0.0) -> np.ndarray:
         """The normal of the surface a wheel centred over (x, y) rolls on. Its contact
         surface: spheres of `radius` whose centres lie on a circle of radius `lead`
         about the wheel's centre, in the wheel's plane (the simulated rollers: 0.09 m
@@ -145,14 +151,23 @@ class Terrain:
         stuck against the foot on a 10 deg climb). Checked against SceneGraph's
         distances between the simulated rollers and the ramp
         (tests/test_terrain_options.py). Until session 7 the rollers' circle was
-        taken as a sphere `lead` ahead at height `radius`: ~1 cm early."""
+        taken as a sphere `lead` ahead at height `radius`: ~1 cm early.
+
+        Coming down (travel_x, the wheel centre's x velocity, below -CORNER_MIN_SPEED)
+        a wheel within corner_band (m) past that first touch is taken to roll on the
+        board: in the corner it touches both, and its way on is along the board. With
+        the ramp's normal there a controller plans it to roll on down the ramp, into
+        the board, and forbids the board's way out (the constraint is bilateral): the
+        16 deg climbs' rear wheels stopped 4 mm past the first touch on the way down
+        (session 14), the model's front-wheel load 55 N over the plant's."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
             reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
             start = self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
                                         - lead * reach) / math.sin(a)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
-            if start <= x <= x_top:
+            leaving = travel_x < -CORNER_MIN_SPEED and x < start + corner_band
+            if start <= x <= x_top and not leaving:
                 return np.array([-math.sin(a), 0.0, math.cos(a)])
         return self.normal(x, y)
 
