@@ -16,7 +16,8 @@
 # them it fell at the ramp's foot on the first climb (19.1 s). Session 12: the CoM
 # goal's slope from the contact plane and the inequality QP (below); with them the
 # robot gets over the ramp's foot and 0.55-0.57 m up the ramp, and falls on the way
-# back down (27.5 s on Python 3.11, 24.4 s on 3.12; README.md).
+# back down (27.5 s on Python 3.11, 24.4 s on 3.12; README.md). Session 14: the
+# corner band below; 3.11 no fall (climbs 0.57, 0.46, 0.18 m), 3.12 a fall at 25.0 s.
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
@@ -75,6 +76,13 @@ skill_parameters:
   kinesthetic.base_follow_hand.yaw_compensation: 1.0
   kinesthetic.base_follow_hand.heading_kp: 16.0
   kinesthetic.base_follow_hand.max_velocity: 0.35
+# At the ramp's foot a rear wheel coming down is given the board's normal from 15 mm
+# past its first touch of the ramp (session 14; estimator.corner_band): with the
+# ramp's there, the model planned the rear wheels on down the ramp into the board and
+# forbade their way out along it; the base stopped with them in the corner and tipped
+# backwards (3.11: a fall at 27.5 s without, no fall in 55 s with; README.md).
+estimator:
+  corner_band: 0.015
 # The motors' limits, the wheels' least load (50 N) and a friction cone under the
 # terrain's (0.6 of 0.8) and the joint limits, as inequalities of the lexicographic QP
 # (session 12; controller/inequality_qp.py).
