@@ -233,13 +233,13 @@ class EstimatorConfig:
     # open loop): the front wheel's slip at the foot left the odometry 71 mm off; with
     # gain 2 the error after the drive was 2 mm.
     terrain_position_gain: float = 2.0
+    terrain_position_step: float = 0.005
+    terrain_position_min_slope: float = 0.05
+    terrain_position_max: float = 0.05
     # At the ramp's foot, a wheel coming down within this (m) past its first touch of
     # the ramp is given the board's normal (Terrain.wheel_normal's corner_band; 0:
     # off, the ramp's from the first touch whichever way the wheel moves).
     corner_band: float = 0.0
-    terrain_position_step: float = 0.005
-    terrain_position_min_slope: float = 0.05
-    terrain_position_max: float = 0.05
     # Base linear velocity aided by the accelerometer (1/s; 0: the odometry alone): the
     # velocity is integrated from the accelerometer (R f - g) and pulled towards the
     # odometry at this rate while they differ by less than velocity_fusion_gate; a
