@@ -17,7 +17,7 @@
 # goal's slope from the contact plane and the inequality QP (below); with them the
 # robot gets over the ramp's foot and 0.55-0.57 m up the ramp, and falls on the way
 # back down (27.5 s on Python 3.11, 24.4 s on 3.12; README.md). Session 14: the
-# corner band below; 3.11 no fall (climbs 0.57, 0.46, 0.18 m), 3.12 a fall at 25.0 s.
+# corner band below; 3.11 no fall (climbs 0.57, 0.46, 0.18 m), 3.12 a fall at 26.8 s.
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0

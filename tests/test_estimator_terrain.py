@@ -204,8 +204,9 @@ def test_terrain_aided_position_corrects_the_slip_at_the_foot(straddle_run):
 def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
     """EstimatorConfig.corner_band: the base on the 16 deg ramp with its rear wheels'
     centres 6 mm past their first touch of the ramp (a plain disk's, the map's): backing
-    down (base velocity -0.1 m/s along x) they get the board's normal, the front wheel
-    (well up the ramp) the ramp's; standing or driving up all three the ramp's; with the
+    down (base velocity -0.1 m/s along x) they are leaving it and get the board's
+    normal, the front wheel (well up the ramp) the ramp's; come to rest there they keep
+    the board's; driving up, or standing after a climb, all three the ramp's; with the
     band off (the default) the ramp's whichever way."""
     from dreamer_drake.estimator.estimator import EstimatorCore
     from dreamer_drake.model.robot_indices import WHEEL_JOINTS
@@ -227,13 +228,19 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
     ramp = np.array([-math.sin(a), 0.0, math.cos(a)])
     board = np.array([0.0, 0.0, 1.0])
 
-    def normals(band, vx):
+    def normals(band, vxs):
+        """The normals after ticks with these base x velocities, from not leaving."""
         core = EstimatorCore(model, EstimatorConfig(corner_band=band), terrain=terrain)
-        v = np.zeros(model.nv)
-        v[model.indices.base_v[3]] = vx
-        return core._Normals(q, None, v).reshape(3, 3)
+        centres = core._WheelCentres(q)
+        leaving = np.zeros(3)
+        for vx in vxs:
+            v = np.zeros(model.nv)
+            v[model.indices.base_v[3]] = vx
+            leaving = core._Leaving(q, centres, v, leaving)
+        return core._Normals(q, None, leaving).reshape(3, 3)
 
-    n = normals(0.015, -0.1)
-    np.testing.assert_allclose(n, [ramp, board, board], atol=1e-12)
-    for band, vx in ((0.015, 0.0), (0.015, 0.1), (0.0, -0.1)):
-        np.testing.assert_allclose(normals(band, vx), [ramp, ramp, ramp], atol=1e-12)
+    for vxs in ((-0.1,), (-0.1, 0.0)):
+        np.testing.assert_allclose(normals(0.015, vxs), [ramp, board, board], atol=1e-12)
+    for band, vxs in ((0.015, (0.0,)), (0.015, (0.1,)), (0.015, (0.1, 0.0)),
+                      (0.015, (-0.1, 0.1)), (0.0, (-0.1,))):
+        np.testing.assert_allclose(normals(band, vxs), [ramp, ramp, ramp], atol=1e-12)

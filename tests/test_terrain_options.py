@@ -9,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer, SimulatedPlantConfig
-from dreamer_drake.model.terrain import Terrain, TerrainConfig
+from dreamer_drake.model.terrain import Terrain, TerrainConfig, corner_leaving
 
 WHEEL_RADIUS = 0.101
 
@@ -203,32 +203,39 @@ def test_true_normals_switch_where_the_rollers_first_touch_the_ramp(slope):
 
 def test_a_wheel_coming_down_leaves_the_ramp_within_the_corner_band():
     """At the ramp's foot a wheel past its first touch of the ramp keeps the ramp's
-    normal while it stands or climbs; coming down within corner_band of the first touch
-    it gets the board's (its way on); beyond the band, or with the band off, the ramp's.
-    The band is within a few mm of the board: a plain disk's centre there is
-    band tan(a) above where it touches the board (checked from the terrain heights)."""
+    normal unless it is leaving the ramp (coming down); leaving, within corner_band of
+    the first touch it gets the board's (its way on); beyond the band, or with the band
+    off, the ramp's. The band is within a few mm of the board: a plain disk's centre
+    there is band tan(a) above where it touches the board (from the terrain heights).
+    Leaving or not (corner_leaving): down faster than 1 cm/s it is, up faster it is not,
+    in between the last answer holds."""
     terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
     a, R, band = math.radians(16.0), WHEEL_RADIUS, 0.015
     start = terrain.ramp_foot_x - R * math.tan(a / 2)  # a plain disk's first touch
     ramp = np.array([-math.sin(a), 0.0, math.cos(a)])
     board = np.array([0.0, 0.0, 1.0])
 
-    def n(x, travel, b=band):
-        return terrain.wheel_normal(x, 0.0, R, travel_x=travel, corner_band=b)
+    def n(x, leaving, b=band):
+        return terrain.wheel_normal(x, 0.0, R, leaving=leaving, corner_band=b)
 
     inside = start + 0.6 * band
-    np.testing.assert_allclose(n(inside, -0.05), board)
-    for travel in (0.0, -0.005, 0.05):  # standing, creeping, climbing
-        np.testing.assert_allclose(n(inside, travel), ramp)
-    np.testing.assert_allclose(n(start + 1.2 * band, -0.05), ramp)
-    np.testing.assert_allclose(n(inside, -0.05, b=0.0), ramp)
-    np.testing.assert_allclose(n(start - 1e-4, 0.05), board)
+    np.testing.assert_allclose(n(inside, True), board)
+    np.testing.assert_allclose(n(inside, False), ramp)
+    np.testing.assert_allclose(n(start + 1.2 * band, True), ramp)
+    np.testing.assert_allclose(n(inside, True, b=0.0), ramp)
+    np.testing.assert_allclose(n(start - 1e-4, False), board)
+    assert terrain.in_corner_band(inside, 0.0, R, band)
+    assert not terrain.in_corner_band(start + 1.2 * band, 0.0, R, band)
+    assert not terrain.in_corner_band(start - 1e-4, 0.0, R, band)
     # The disk centred at `inside` on the ramp: its height above the board's surface
     # minus R (its clearance), from the ramp's height under its contact point.
     x_contact = inside + R * math.sin(a)
     clearance = terrain.height(x_contact) + R * math.cos(a) - R
     assert clearance == pytest.approx(0.6 * band * math.tan(a), abs=2e-4)
     assert clearance < 0.005
+    assert corner_leaving(False, -0.05) and corner_leaving(True, 0.0)
+    assert corner_leaving(True, -0.005) and not corner_leaving(False, -0.005)
+    assert not corner_leaving(True, 0.05) and not corner_leaving(False, 0.0)
 
 
 @pytest.mark.parametrize("A_deg, B_deg", [(9.0, None), (6.0, 9.0), (9.0, 0.0)])

@@ -131,6 +131,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.constraints import WheelContactPoint
 from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WHEEL_JOINTS, WIRE
+from dreamer_drake.model.terrain import corner_leaving
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 
 GRAVITY = 9.81
@@ -237,8 +238,9 @@ class EstimatorConfig:
     terrain_position_min_slope: float = 0.05
     terrain_position_max: float = 0.05
     # At the ramp's foot, a wheel coming down within this (m) past its first touch of
-    # the ramp is given the board's normal (Terrain.wheel_normal's corner_band; 0:
-    # off, the ramp's from the first touch whichever way the wheel moves).
+    # the ramp is given the board's normal, and keeps it while it stands in the band
+    # (Terrain.wheel_normal's corner_band, terrain.corner_leaving; 0: off, the ramp's
+    # from the first touch whichever way the wheel moves).
     corner_band: float = 0.0
     # Base linear velocity aided by the accelerometer (1/s; 0: the odometry alone): the
     # velocity is integrated from the accelerometer (R f - g) and pulled towards the
@@ -350,7 +352,8 @@ class _Layout:
                  ("acc_lp", 3), ("acc_f", 3), ("acc_bias", 3), ("enc_q", n_enc),
                  ("enc_v", n_enc), ("enc_since", n_enc),
                  ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
-                 ("init_gyro", 3), ("started", 1), ("initialized", 1)]
+                 ("init_gyro", 3), ("started", 1), ("initialized", 1),
+                 ("leaving", 3)]
         start = 0
         for name, n in sizes:
             setattr(self, name, slice(start, start + n))
@@ -696,7 +699,11 @@ class EstimatorCore:
             v[self._J_ang] = omega_world  # linear part: the last good one, p held
         # (neither: orientation, position and twist all held)
         s[L.q], s[L.v] = q, v
-        s[L.normals] = self._Normals(q, centres, v)
+        if self.config.corner_band > 0 and self.terrain is not None:
+            if centres is None:
+                centres = self._WheelCentres(q)
+            s[L.leaving] = self._Leaving(q, centres, v, s[L.leaving])
+        s[L.normals] = self._Normals(q, centres, s[L.leaving])
         return s
 
     def _FusedVelocity(self, s, v_odometry, R, acc):
@@ -820,27 +827,37 @@ class EstimatorCore:
         x /= np.linalg.norm(x)
         return np.column_stack([x, _cross(n, x), n])
 
-    def _Normals(self, q, centres=None, v=None) -> np.ndarray:
+    def _Leaving(self, q, centres, v, was_leaving) -> np.ndarray:
+        """Per wheel, 1 where it is leaving the ramp at its foot (terrain.corner_leaving
+        from its centre's x velocity, the base's twist at the centre), else 0."""
+        omega, v_base = v[self._J_ang], v[self._J_lin]
+        band = self.config.corner_band
+        in_band = getattr(self.terrain, "in_corner_band", None)
+        out = np.zeros(3)
+        for i, (c, was) in enumerate(zip(centres, was_leaving)):
+            # The last answer holds only inside the band (corner_leaving).
+            held = bool(was > 0.5) and in_band is not None and in_band(
+                c[0], c[1], self._wheel_points[i].radius, band)
+            travel = float(v_base[0] + _cross(omega, c - q[self._pos])[0])
+            out[i] = 1.0 if corner_leaving(held, travel) else 0.0
+        return out
+
+    def _Normals(self, q, centres=None, leaving=(0.0, 0.0, 0.0)) -> np.ndarray:
         """Per-wheel terrain normals at positions q (centres: the wheel centres at q, if
-        already computed; v: the velocities, which tell a wheel leaving the ramp at its
-        foot, EstimatorConfig.corner_band)."""
+        already computed; leaving: per wheel, 1 where it leaves the ramp at its foot,
+        _Leaving, which EstimatorConfig.corner_band turns on)."""
         if self.terrain is None:
             return np.tile(quat_to_matrix(q[self._quat])[:, 2], 3)
         if centres is None:
             centres = self._WheelCentres(q)
         band = self.config.corner_band
-        travel = np.zeros(3)
-        if v is not None and band > 0:
-            # The wheel centres' x velocities: the base's twist (world) at each centre.
-            omega, v_base = v[self._J_ang], v[self._J_lin]
-            travel = [float(v_base[0] + _cross(omega, c - q[self._pos])[0]) for c in centres]
         out = []
         wheel_normal = getattr(self.terrain, "wheel_normal", None)
         for i, p in enumerate(centres):
             # A map that knows wheels (model.terrain.Terrain) gives the surface the
             # wheel rolls on; else the normal under its centre.
             n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius,
-                                        travel_x=travel[i], corner_band=band)
+                                        leaving=bool(leaving[i] > 0.5), corner_band=band)
                            if wheel_normal is not None else self.terrain.normal(p[0], p[1]),
                            float)
             out.append(n / np.linalg.norm(n))

@@ -98,9 +98,25 @@ TERRAIN_STIFFNESS = 1e7
 TERRAIN_DISSIPATION = 50.0
 
 
-# A wheel centre moving down the ramp slower than this (m/s) is not leaving it
-# (wheel_normal's corner band): standing in the corner it keeps the ramp's normal.
+# Speed (m/s) of a wheel centre along x that says which way it goes at the ramp's
+# foot (corner_leaving).
 CORNER_MIN_SPEED = 0.01
+
+
+def corner_leaving(was_leaving: bool, travel_x: float) -> bool:
+    """Whether a wheel at the ramp's foot is leaving the ramp (Terrain.wheel_normal's
+    `leaving`), from its centre's x velocity and the last answer: moving down faster
+    than CORNER_MIN_SPEED it is, moving up faster it is not, in between it keeps the
+    last answer (a wheel that came down and stopped in the corner still goes on along
+    the board; one that climbed into it and stopped, up the ramp). The caller keeps
+    the last answer only while the wheel is in the corner band (Terrain.in_corner_band)
+    and starts from False elsewhere, so that a wheel creeping into the band from the
+    board is not leaving."""
+    if travel_x < -CORNER_MIN_SPEED:
+        return True
+    if travel_x > CORNER_MIN_SPEED:
+        return False
+    return was_leaving
 
 
 class Terrain:
@@ -132,7 +148,7 @@ class Terrain:
         return np.array([0.0, 0.0, 1.0])
 
     def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0,
-                     rolling_x: float = 1.0, travel_x: float = 0.0,
+                     rolling_x: float = 1.0, leaving: bool = False,
                      corner_band: float = 0.0) -> np.ndarray:
         """The normal of the surface a wheel centred over (x, y) rolls on. Its contact
         surface: spheres of `radius` whose centres lie on a circle of radius `lead`
@@ -153,23 +169,38 @@ class Terrain:
         (tests/test_terrain_options.py). Until session 7 the rollers' circle was
         taken as a sphere `lead` ahead at height `radius`: ~1 cm early.
 
-        Coming down (travel_x, the wheel centre's x velocity, below -CORNER_MIN_SPEED)
-        a wheel within corner_band (m) past that first touch is taken to roll on the
-        board: in the corner it touches both, and its way on is along the board. With
+        A wheel `leaving` the ramp (coming down: the caller decides, e.g. the
+        estimator from the wheel's velocity, corner_leaving()) within corner_band (m)
+        past that first touch is taken to roll on the board: in the corner it touches
+        both, and its way on is along the board. With
         the ramp's normal there a controller plans it to roll on down the ramp, into
         the board, and forbids the board's way out (the constraint is bilateral): the
         16 deg climbs' rear wheels stopped 4 mm past the first touch on the way down
         (session 14), the model's front-wheel load 55 N over the plant's."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
-            reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
-            start = self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
-                                        - lead * reach) / math.sin(a)
+            start = self._first_touch(radius, lead, rolling_x)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
-            leaving = travel_x < -CORNER_MIN_SPEED and x < start + corner_band
-            if start <= x <= x_top and not leaving:
+            if start <= x <= x_top and not (leaving and x < start + corner_band):
                 return np.array([-math.sin(a), 0.0, math.cos(a)])
         return self.normal(x, y)
+
+    def in_corner_band(self, x: float, y: float, radius: float, corner_band: float,
+                       lead: float = 0.0, rolling_x: float = 1.0) -> bool:
+        """Whether a wheel centred over (x, y) is within corner_band past its first
+        touch of the ramp (wheel_normal's arguments)."""
+        a = self.ramp_angle()
+        if a <= 0 or abs(y) > 0.5 * self.config.ramp_width:
+            return False
+        start = self._first_touch(radius, lead, rolling_x)
+        return start <= x < start + corner_band
+
+    def _first_touch(self, radius, lead, rolling_x) -> float:
+        """x of a wheel centre where it first touches the ramp (wheel_normal)."""
+        a = self.ramp_angle()
+        reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
+        return self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
+                                   - lead * reach) / math.sin(a)
 
     def distance_along_ramp(self, x: float) -> float:
         """Distance travelled up the ramp's surface for a point at ground-plane x."""
