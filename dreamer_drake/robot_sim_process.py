@@ -101,7 +101,7 @@ def build(scenario, lcm, link_config, meshcat=None):
     from dreamer_drake.hardware.simulated_robot_lcm import SimulatedRobotLcm
     from dreamer_drake.model import ControlModel
     from dreamer_drake.scenario.disturbances import Disturbances
-    from dreamer_drake.scenario.metrics_probe import MetricsProbe
+    from dreamer_drake.scenario.metrics_probe import AddMetricsProbe
     scenario.Validate()
     b = DiagramBuilder()
     sim_robot = make_robot(scenario)
@@ -113,10 +113,7 @@ def build(scenario, lcm, link_config, meshcat=None):
     b.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
     b.Connect(disturbances.GetOutputPort("spatial_forces"),
               robot.GetInputPort("external_forces"))
-    probe = b.AddNamedSystem("metrics_probe", MetricsProbe(model))
-    b.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
-    b.Connect(robot.GetOutputPort("true_terrain_normals"),
-              probe.GetInputPort("true_terrain_normals"))
+    probe = AddMetricsProbe(b, model, robot, disturbances)
     b.ExportInput(probe.GetInputPort("skill"), "skill")
     b.ExportInput(probe.GetInputPort("task_status"), "task_status")
     signal_log = LogVectorOutput(probe.get_output_port(), b, scenario.log_period)

@@ -22,8 +22,8 @@ SIGNALS = ("com_x", "com_y", "centroid_x", "centroid_y",
            "wheel_slip", "posture_error", "saturated", "status_valid", "base_yaw",
            "hand_force_x", "hand_force_y", "hand_force_z", "contact_bounds_held",
            # Per wheel (WHEEL_JOINTS order): the true slip along the rolling direction
-           # (signed, m/s), the contact's load along the true terrain normal (N; NaN
-           # without contact results), and the slip the controller's state implied
+           # (signed, m/s), the contact's load along the true terrain normal (N), and
+           # the slip the controller's state implied
            # (rad/s of wheel speed, traction_control.py).
            "wheel_0_slip", "wheel_1_slip", "wheel_2_slip",
            "wheel_0_load", "wheel_1_load", "wheel_2_load",
@@ -40,11 +40,11 @@ class MetricsProbe(LeafSystem):
     """Reads the true state (control-model layout), the true terrain normals, the active
     skill and the controller status; evaluates the control model's kinematics on the
     TRUE state: the CoM, the wheel-contact centroid and the rolling-constraint residual
-    (the slip speed of each wheel's contact along its rolling direction); with
-    `wheel_bodies` (per wheel, the plant's body indices that touch the ground: its
-    rollers), each wheel's load from the contact results."""
+    (the slip speed of each wheel's contact along its rolling direction); from the
+    contact results each wheel's load (wheel_bodies: per wheel, the plant's body
+    indices that touch the ground, its rollers). AddMetricsProbe wires it."""
 
-    def __init__(self, model, wheel_bodies=None):
+    def __init__(self, model, wheel_bodies):
         super().__init__()
         self._model = model
         self._ctx = model.plant.CreateDefaultContext()
@@ -55,11 +55,9 @@ class MetricsProbe(LeafSystem):
         self._skill = self.DeclareAbstractInputPort("skill", AbstractValue.Make(Skill("none")))
         self._status = self.DeclareAbstractInputPort("task_status", AbstractValue.Make(ControlStatus()))
         self._q_post = model.indices.q_indices(UPPER_BODY_JOINTS)
-        self._wheel_of_body = {}
-        if wheel_bodies is not None:
-            self._wheel_of_body = {b: i for i, bodies in enumerate(wheel_bodies) for b in bodies}
-            self._contacts = self.DeclareAbstractInputPort(
-                "contact_results", AbstractValue.Make(ContactResults()))
+        self._wheel_of_body = {b: i for i, bodies in enumerate(wheel_bodies) for b in bodies}
+        self._contacts = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
         self._person = self.DeclareVectorInputPort("person_force", 3)
         self.DeclareVectorOutputPort("signals", len(SIGNALS), self._Calc)
 
@@ -100,9 +98,8 @@ class MetricsProbe(LeafSystem):
         y[22] = float(np.max(np.abs(slip)))
         first = SIGNAL["wheel_0_slip"]
         y[first:first + len(slip)] = slip
-        if self._wheel_of_body:
-            y[SIGNAL["wheel_0_load"]:SIGNAL["wheel_0_load"] + 3] = self._Loads(
-                context, self._normals.Eval(context).reshape(3, 3))
+        y[SIGNAL["wheel_0_load"]:SIGNAL["wheel_0_load"] + 3] = self._Loads(
+            context, self._normals.Eval(context).reshape(3, 3))
         status = self._status.Eval(context)
         y[24] = 1.0 if status.saturated else 0.0
         y[25] = 1.0 if status.valid else 0.0
@@ -112,8 +109,7 @@ class MetricsProbe(LeafSystem):
             y[27:30] = status.hand_force
         # The number of wheel force bounds the contact-force level held.
         y[30] = float(len(status.contact_bounds_held))
-        if self._person.HasValue(context):
-            y[SIGNAL["person_force_x"]:SIGNAL["person_force_x"] + 3] = self._person.Eval(context)
+        y[SIGNAL["person_force_x"]:SIGNAL["person_force_x"] + 3] = self._person.Eval(context)
         if len(status.wheel_loads) == 3:
             y[SIGNAL["wheel_0_load_model"]:SIGNAL["wheel_0_load_model"] + 3] = status.wheel_loads
         if len(status.wheel_slip) == 3:
@@ -131,3 +127,16 @@ class MetricsProbe(LeafSystem):
                 if wheel is not None:  # the force on B is contact_force(); on A its opposite
                     loads[wheel] += sign * float(normals[wheel] @ info.contact_force())
         return loads
+
+
+def AddMetricsProbe(builder, model, robot, disturbances) -> MetricsProbe:
+    """Adds the probe, its inputs from `robot` (SimulatedRobot, or SimulatedRobotLcm:
+    the same port names) and `disturbances` (the person's force) connected; the skill
+    and task_status inputs are the caller's (the controller's, or exported)."""
+    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(
+        model, [[b.index() for b in wheel] for wheel in robot.sim.rollers]))
+    for port in ("true_state", "true_terrain_normals", "contact_results"):
+        builder.Connect(robot.GetOutputPort(port), probe.GetInputPort(port))
+    builder.Connect(disturbances.GetOutputPort("person_force"),
+                    probe.GetInputPort("person_force"))
+    return probe

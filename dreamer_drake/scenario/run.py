@@ -21,7 +21,7 @@ from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
 from dreamer_drake.robot.simulated_robot import SimulatedRobot
 from dreamer_drake.scenario.disturbances import Disturbances
 from dreamer_drake.scenario.metrics import compute_metrics
-from dreamer_drake.scenario.metrics_probe import SIGNAL, MetricsProbe
+from dreamer_drake.scenario.metrics_probe import SIGNAL, AddMetricsProbe
 from dreamer_drake.skills.operator_events import OperatorEventSource
 from dreamer_drake.skills.skill_config import make_skill
 
@@ -94,15 +94,7 @@ def AddScenarioSystems(builder, scenario, robot, controller, model, skills, mesh
     builder.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
     builder.Connect(disturbances.GetOutputPort("spatial_forces"),
                     robot.GetInputPort("external_forces"))
-    probe = builder.AddNamedSystem("metrics_probe", MetricsProbe(
-        model, [[b.index() for b in wheel] for wheel in robot.sim.rollers]))
-    builder.Connect(robot.GetOutputPort("contact_results"),
-                    probe.GetInputPort("contact_results"))
-    builder.Connect(disturbances.GetOutputPort("person_force"),
-                    probe.GetInputPort("person_force"))
-    builder.Connect(robot.GetOutputPort("true_state"), probe.GetInputPort("true_state"))
-    builder.Connect(robot.GetOutputPort("true_terrain_normals"),
-                    probe.GetInputPort("true_terrain_normals"))
+    probe = AddMetricsProbe(builder, model, robot, disturbances)
     builder.Connect(controller.GetOutputPort("skill"), probe.GetInputPort("skill"))
     builder.Connect(controller.GetOutputPort("task_status"), probe.GetInputPort("task_status"))
     signal_log = LogVectorOutput(probe.get_output_port(), builder, scenario.log_period)
