@@ -26,11 +26,12 @@ the suite (stated per test); the full-length runs and their figures are in READM
     >= 0.7 m (measured 0.945 m), slip under 5 % of the time (the CoM error, 2.86 cm
     measured, is printed, not asserted: the scenario's CoM goal offset costs the 3 cm
     target, README.md);
-  * balance on the tilting platform, +-11 deg (diagrams/balance_tilt.yaml and
-    balance_tilt_no_com.yaml), estimator in the loop, the first 12 s (the swing starts
-    at 2 s; one and a quarter periods of 8 s): with the CoM task no fall, without it a
-    fall (measured at 9.6 s in the full run). The issue's 4 cm is not met and not
-    claimed (README.md: 9.58 cm over 20 s; static floor at 9 deg forward 3.6 cm).
+  * balance on the tilting platform, 6 deg forward and 9 deg backward (the largest
+    tilts at which the CoM can be held over the centroid; diagrams/balance_tilt.yaml
+    and balance_tilt_no_com.yaml), estimator in the loop, the first 13 s (the swing
+    starts at 2 s: the backward peak at 8 s and the forward one at 12 s): with the CoM
+    task no fall and CoM error <= 4 cm (issue target; measured 1.15 cm over the full
+    20 s), without it a fall or at least twice the error (measured: a fall at 8.1 s).
 """
 
 from pathlib import Path
@@ -140,13 +141,18 @@ def test_slope_max_one_climb_with_the_estimator():
     assert m["wheel_slip_fraction"] < 0.05, m
 
 
-def test_balance_tilt_keeps_the_robot_up_where_posture_alone_falls():
-    fell = {}
+def test_balance_tilt_within_4cm_and_half_the_posture_only_error():
+    m = {}
     for name in ("balance_tilt", "balance_tilt_no_com"):
-        s = scenario(name, ["duration=12.0"])
-        assert s.state_source == "estimator" and s.terrain.tilt.amplitude_deg == 11.0
-        m = run(scenario=s, progress=False).metrics
-        fell[name] = m["fell"]
-        print(f"\n{name}, 12 s: fell {m['fell']} at {m['fell_time_s']} s, CoM error max "
-              f"{m['com_error_max_m'] * 100:.2f} cm")
-    assert fell == {"balance_tilt": False, "balance_tilt_no_com": True}, fell
+        s = scenario(name, ["duration=13.0"])
+        assert s.state_source == "estimator"
+        assert (s.terrain.tilt.amplitude_deg, s.terrain.tilt.negative_amplitude_deg) == (6.0, 9.0)
+        m[name] = run(scenario=s, progress=False).metrics
+        print(f"\n{name}, 13 s: fell {m[name]['fell']} at {m[name]['fell_time_s']} s, CoM "
+              f"error max {m[name]['com_error_max_m'] * 100:.2f} cm")
+    balance, posture_only = m["balance_tilt"], m["balance_tilt_no_com"]
+    assert balance["fell"] is False and balance["tilt_max_deg"] > 8.5, balance
+    assert balance["com_error_max_m"] <= 0.04, balance  # the issue's 4 cm
+    # The issue's "at most half of the no-balance run's", or the no-balance run falls.
+    assert posture_only["fell"] or (
+        balance["com_error_max_m"] <= 0.5 * posture_only["com_error_max_m"]), posture_only

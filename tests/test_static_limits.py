@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from dreamer_drake.analysis.tilt_limits import min_centroid_offset, tilt_limit, wheel_loads
+from dreamer_drake.analysis.tilt_limits import (balance_posture, min_centroid_offset, tilt_limit,
+                                                wheel_loads)
 from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE, nominal_posture
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
@@ -73,6 +74,59 @@ def test_min_centroid_offset_across_slopes(model):
     # The finding reported in README.md: on the 16 deg ramp no posture brings the CoM
     # within the issue's 3 cm of the centroid.
     assert free[16.0] > 0.03
+
+
+FORWARD = 0.0  # downhill towards the front wheel (the tilting platform's forward half)
+
+
+@pytest.mark.parametrize("direction,margin", [(FORWARD, 0.1), (UPHILL, 0.0)])
+def test_balance_posture_holds_the_com_over_the_centroid(model, direction, margin):
+    """balance_posture's tilt and posture: the posture keeps the joints `margin` inside
+    their limits and, on the plane tilted by that much (the independent evaluation
+    above; its tilt about the base's y axis puts downhill at -x, so the forward
+    direction takes the negative angle), holds the CoM over the centroid."""
+    idx = model.indices
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    alpha, posture = balance_posture(model, direction, nominal_posture(), margin=margin)
+    print(f"downhill {direction} deg, margin {margin}: {alpha:.2f} deg")
+    assert np.all(posture >= lo + margin - 1e-9) and np.all(posture <= hi - margin + 1e-9)
+    signed = alpha if direction == UPHILL else -alpha
+    assert offset_of(model, posture, signed) < 1e-4
+    # Not a trivial tilt: the nominal posture is far off the centroid there.
+    assert offset_of(model, nominal_posture(), signed) > 0.01
+
+
+def test_balance_posture_agrees_with_the_least_offset(model):
+    """Two different programs on the same question: just below balance_posture's tilt
+    (joint limits, no margin) the least CoM - centroid distance over the postures is
+    zero; just above it is not."""
+    alpha, _ = balance_posture(model, FORWARD, nominal_posture())
+    below, _ = min_centroid_offset(model, alpha - 0.25, FORWARD, nominal_posture())
+    above, _ = min_centroid_offset(model, alpha + 0.5, FORWARD, nominal_posture())
+    print(f"{alpha:.2f} deg: least offset {below * 1000:.2f} mm at -0.25 deg, "
+          f"{above * 1000:.2f} mm at +0.5 deg")
+    assert below < 1e-3 < above
+
+
+def test_tilt_balance_scenario_posture_goal_balances_5deg_forward(model):
+    """diagrams/balance_tilt.yaml's posture goal (written out from balance_posture with
+    the joint-limit guard's 0.1 rad margin) keeps that margin and holds the CoM over
+    the centroid at 5 deg forward, where the nominal posture is centimetres off."""
+    from pathlib import Path
+    from dreamer_drake.scenario.scenario import load_scenario
+    path = Path(__file__).resolve().parents[1] / "diagrams" / "balance_tilt.yaml"
+    scenario = load_scenario(path)
+    (skill,) = [s for s in scenario.skills if s.name == scenario.initial_skill]
+    (posture,) = [t for level in skill.levels for t in level if t.type == "posture"]
+    goal = np.array(posture.goal)
+    idx = model.indices
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    assert np.all(goal >= lo + 0.1 - 1e-3) and np.all(goal <= hi - 0.1 + 1e-3)
+    assert offset_of(model, goal, -5.0) < 2e-3
+    assert offset_of(model, nominal_posture(), -5.0) > 0.02
+    assert scenario.joint_limit_guard.enabled and scenario.joint_limit_guard.margin == 0.1
 
 
 def test_tipping_limit_with_the_hand_held(model):

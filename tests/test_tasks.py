@@ -466,26 +466,34 @@ def test_base_heading_error_wraps_and_builds_from_yaml():
     assert skill.task("base_heading").goal.position(0.0)[0] == 0.5
 
 
-def test_follow_hand_holds_the_goal_heading(model, cset):
+@pytest.mark.parametrize("kind", ["base_follow_hand", "base"])
+def test_base_levels_hold_the_goal_heading(model, cset, kind):
     """The yaw row of the command is heading_kp (goal yaw - yaw) - kd yaw rate, the
-    yaw read from the plant's base pose (here the random state's, any yaw)."""
+    yaw read from the plant's base pose (here the random state's, any yaw): for the
+    base following the hand and for the plain base level with kp 0 (x, y compliant,
+    the tilt balance)."""
     from dreamer_drake.tasks import BaseFollowHandTask
     rng = np.random.default_rng(3)
     q, v = random_state(model, rng, tilt=0.0)
     ctx = model.plant.CreateDefaultContext()
     model.SetState(q, v, ctx)
-    hand = HandBaseTask(kp=1.0, kd=1.0, goal=np.zeros(3))
-    task = BaseFollowHandTask(kp=5.0, kd=4.0, hand_task=hand, goal=(0.0, 0.0, 0.3))
+    if kind == "base":
+        task = BaseTask(kp=0.0, kd=4.0, goal=(0.0, 0.0, 0.3))
+    else:
+        hand = HandBaseTask(kp=1.0, kd=1.0, goal=np.zeros(3))
+        task = BaseFollowHandTask(kp=5.0, kd=4.0, hand_task=hand, goal=(0.0, 0.0, 0.3))
     assert task.Parameters()["heading_kp"] == 0.0  # off by default
-    task.SetParameter("heading_kp", 4.0)
     tick = TickData(model, ctx, 0.0, v, cset.Calc(ctx, FLAT).kinematics)
     kin = task.Kinematics(tick)
+    u_off, _ = task.Command(tick, kin)
+    task.SetParameter("heading_kp", 4.0)
     R = model.plant.EvalBodyPoseInWorld(ctx, model.base_body).rotation().matrix()
     yaw = math.atan2(R[1, 0], R[0, 0])
     w_z = model.plant.EvalBodySpatialVelocityInWorld(ctx, model.base_body).rotational()[2]
     u, _ = task.Command(tick, kin)
     assert u[2] == pytest.approx(4.0 * math.remainder(0.3 - yaw, 2 * math.pi) - 4.0 * w_z,
                                  rel=1e-9, abs=1e-12)
+    np.testing.assert_allclose(u[:2], u_off[:2], rtol=0, atol=1e-12)  # x, y untouched
     task.SetParameter("heading_kp", 0.0)
     assert task.Command(tick, kin)[0][2] == pytest.approx(-4.0 * w_z, rel=1e-9, abs=1e-12)
 

@@ -256,6 +256,47 @@ def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
     return best, best_x
 
 
+def balance_posture(model, direction_deg: float, nominal, margin=0.0, restarts=8, seed=0):
+    """(alpha_deg, posture): the largest tilt, downhill direction d, at which some
+    upper-body posture holds the CoM exactly over the support centroid (the CoM task's
+    goal, not only inside the triangle), the joints kept `margin` inside their limits
+    (the joint-limit guard's zone), and that posture. Over the centroid the gravity
+    line meets the plane at the centroid: (c_xy - centroid) . d = -c_z tan(alpha) and
+    (c_xy - centroid) . d_perp = 0, so alpha is the largest atan(-(c_xy - centroid) .
+    d / c_z) under the lateral equality (SLSQP, nominal and random starts). The tilt
+    balance skill holds this posture as its posture goal (diagrams/balance_tilt.yaml):
+    the CoM level alone, from the nominal posture, does not find it (the arm raised
+    and stretched; measured on the platform, README.md)."""
+    space = _PostureSpace(model)
+    centroid = space.triangle.mean(axis=0)
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
+    d_perp = np.array([-d[1], d[0]])
+    lo, hi = space.lo + margin, space.hi - margin
+    if np.any(lo > hi):
+        raise ValueError(f"balance_posture: margin {margin} rad leaves no range to a joint")
+
+    def tan_alpha(x):
+        c = space.Com(x)
+        return float(-(c[:2] - centroid) @ d / c[2])
+
+    def lateral(x):
+        return float((space.Com(x)[:2] - centroid) @ d_perp)
+
+    best, best_x = -math.inf, None
+    for x0 in space.RandomStarts(nominal, restarts, seed):
+        res = scipy.optimize.minimize(lambda x: -tan_alpha(x), np.clip(x0, lo, hi),
+                                      method="SLSQP", bounds=list(zip(lo, hi)),
+                                      constraints=[{"type": "eq", "fun": lateral}],
+                                      options={"maxiter": 300, "ftol": 1e-12})
+        x = np.clip(res.x, lo, hi)
+        if abs(lateral(x)) < 1e-5 and tan_alpha(x) > best:
+            best, best_x = tan_alpha(x), x
+    if best_x is None:
+        raise RuntimeError(f"balance_posture: no start met the lateral balance "
+                           f"(direction {direction_deg} deg, margin {margin} rad)")
+    return math.degrees(math.atan(best)), best_x
+
+
 def tilt_limits(model, nominal, directions_deg=range(0, 360, 15), **kw) -> list:
     return [tilt_limit(model, float(a), nominal, **kw) for a in directions_deg]
 
@@ -282,6 +323,12 @@ if __name__ == "__main__":
         print(f"  {a:4.0f} deg: hand free {free * 100:5.2f} cm; hand held at its rest point "
               f"(kinesthetic skill) {held * 100:5.2f} cm, the front wheel then carrying "
               f"{N[0]:4.0f} N ({100 * N[0] / N.sum():4.1f} % of the weight)")
+    for direction, name in ((0.0, "forward (towards the front wheel)"),
+                            (180.0, "backward (towards the rear edge)")):
+        for margin in (0.0, 0.1):
+            a, x = balance_posture(m, direction, nominal_posture(), margin=margin)
+            print(f"CoM exactly over the centroid, {name}, joints {margin} rad inside "
+                  f"their limits: up to {a:5.2f} deg, posture {np.round(x, 3).tolist()}")
     lim = tilt_limit(m, 180.0, nominal_posture(), hand_base_goal=NOMINAL_HAND_BASE)
     print(f"facing uphill with the hand held at its rest point: tipping {lim.alpha_max_deg:5.1f}"
           f" deg, holding with friction 0.8 in that posture "

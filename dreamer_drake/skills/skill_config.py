@@ -54,9 +54,10 @@ class TaskConfig:
     # above) whose hand displacement the base follows; kp is then the follow gain
     # (1/s), kd the velocity gain (1/s), max_velocity the base's speed limit (m/s).
     follow: str = ""
-    # base_follow_hand task: hand displacement ignored (m), and the stiffness (1/s^2)
-    # holding the heading at the goal's yaw (goal: [x, y, yaw], only yaw used; 0 off).
+    # base_follow_hand task: hand displacement ignored (m).
     deadband: float = 0.01
+    # base and base_follow_hand tasks: the stiffness (1/s^2) holding the heading at the
+    # goal's yaw (goal: [x, y, yaw]; base_follow_hand uses only the yaw; 0 off).
     heading_kp: float = 0.0
     # base and base_follow_hand tasks: the fraction (0..1) of the levels above's
     # reaction on the base's yaw that the wheels cancel (x, y stay compliant).
@@ -112,7 +113,7 @@ def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
 # The TaskConfig fields that are run-time parameters of a task type.
 TASK_PARAMETERS = {
     "base_follow_hand": ("deadband", "heading_kp", "yaw_compensation", "xy_compensation"),
-    "base": ("yaw_compensation", "xy_compensation"),
+    "base": ("heading_kp", "yaw_compensation", "xy_compensation"),
     "com": ("slope_offset", "external_force_offset", "slope_from_contacts"),
 }
 # Task types with a default goal (the others need `goal` or `path`).

@@ -32,7 +32,7 @@ from dreamer_drake.tasks.base_task import BaseTask
 
 class BaseFollowHandTask(BaseTask):
     # deadband: m of hand displacement ignored; heading_kp: 1/s^2 of the heading hold.
-    extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01, "heading_kp": 0.0}
+    extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01}
 
     def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
         # hand_task: the HandBaseTask whose goal is the hand's rest point (read at each

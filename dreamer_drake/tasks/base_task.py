@@ -24,7 +24,9 @@ class BaseTask(Task):
     # using the base's pitch where the wheels stand on two planes, at a ramp's foot)
     # need not move it: measured, with 0 the base level's 1.8 m/s^2 up the ramp came
     # out as 0.3 and the base stalled at the foot of the 16 deg ramp.
-    extra_parameters = {"yaw_compensation": 0.0, "xy_compensation": 0.0}
+    # heading_kp (1/s^2): a stiffness on the yaw alone, towards the goal's yaw, added to
+    # the level's feedback (so x and y may stay compliant, kp 0, with the heading held).
+    extra_parameters = {"yaw_compensation": 0.0, "xy_compensation": 0.0, "heading_kp": 0.0}
     # 1/kg, 1/(kg m^2): in the null space of the levels above the base's inverse
     # inertia is ~1e-2; weaker directions (the base against a world-fixed hand near
     # its reach) are inverted with a cap (see WholeBodyControl).
@@ -65,6 +67,13 @@ class BaseTask(Task):
         p = X.translation()
         return TaskKinematics(np.array([p[0], p[1], yaw]), self._J @ tick.v, self._J,
                               np.zeros(3))
+
+    def Command(self, tick, kin):
+        u, e = super().Command(tick, kin)
+        if self._params["heading_kp"] > 0.0:
+            u = u.copy()
+            u[2] += self._params["heading_kp"] * e[2]
+        return u, e
 
     def Error(self, x, x_goal):
         e = x_goal - x
