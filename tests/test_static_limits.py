@@ -76,6 +76,25 @@ def test_min_centroid_offset_across_slopes(model):
     assert free[16.0] > 0.03
 
 
+def test_min_centroid_offset_with_a_margin(model):
+    """Keeping the joints 0.1 rad inside their limits (the joint-limit guard's zone)
+    keeps the posture there and can only cost offset; the independent evaluation
+    agrees with the returned distance."""
+    idx = model.indices
+    lo = np.array([idx.joints[j].lower for j in UPPER_BODY_JOINTS])
+    hi = np.array([idx.joints[j].upper for j in UPPER_BODY_JOINTS])
+    full, _ = min_centroid_offset(model, 10.0, UPHILL, nominal_posture(),
+                                  hand_base_goal=NOMINAL_HAND_BASE)
+    inner, posture = min_centroid_offset(model, 10.0, UPHILL, nominal_posture(),
+                                         hand_base_goal=NOMINAL_HAND_BASE, margin=0.1)
+    print(f"10 deg, hand held: {full * 100:.2f} cm, 0.1 rad inside the limits {inner * 100:.2f} cm")
+    assert np.all(posture >= lo + 0.1 - 1e-9) and np.all(posture <= hi - 0.1 + 1e-9)
+    assert inner >= full - 1e-6
+    assert offset_of(model, posture, 10.0) == pytest.approx(inner, abs=1e-6)
+    with pytest.raises(ValueError, match="margin"):
+        min_centroid_offset(model, 10.0, UPHILL, nominal_posture(), margin=2.0)
+
+
 FORWARD = 0.0  # downhill towards the front wheel (the tilting platform's forward half)
 
 

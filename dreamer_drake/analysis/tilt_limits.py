@@ -221,15 +221,19 @@ def best_friction_limit(model, direction_deg, nominal, mu, restarts=4, seed=0):
 
 
 def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
-                        hand_base_goal=None, restarts=8, seed=0):
+                        hand_base_goal=None, restarts=8, seed=0, margin=0.0):
     """(offset_m, posture): the smallest horizontal distance between the CoM and the
     support centroid (the centre of the wheel contacts; the CoM task's error) that an
     upper-body posture within the joint limits reaches on a plane tilted alpha with
     downhill direction d, optionally with the hand held at `hand_base_goal` (base
     frame; the kinesthetic skill's hand-base level): SLSQP from the nominal posture and
     random starts. In the plane's frame the CoM's gravity line meets the plane at p =
-    c_xy + c_z tan(alpha) d; the distance along d shrinks by cos(alpha) seen from above."""
+    c_xy + c_z tan(alpha) d; the distance along d shrinks by cos(alpha) seen from above.
+    margin: the joints kept that far (rad) inside their limits."""
     space = _PostureSpace(model)
+    lo, hi = space.lo + margin, space.hi - margin
+    if np.any(lo > hi):
+        raise ValueError(f"min_centroid_offset: margin {margin} rad leaves no range to a joint")
     centroid = space.triangle.mean(axis=0)
     a = math.radians(alpha_deg)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
@@ -246,10 +250,11 @@ def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
     cons = [] if hand_base_goal is None else [{"type": "eq", "fun": hand}]
     best, best_x = math.inf, nominal.copy()
     for x0 in space.RandomStarts(nominal, restarts, seed):
-        res = scipy.optimize.minimize(lambda x: float(offset(x) @ offset(x)), x0,
-                                      method="SLSQP", bounds=space.bounds,
-                                      constraints=cons, options={"maxiter": 300, "ftol": 1e-12})
-        x = np.clip(res.x, space.lo, space.hi)
+        res = scipy.optimize.minimize(lambda x: float(offset(x) @ offset(x)),
+                                      np.clip(x0, lo, hi), method="SLSQP",
+                                      bounds=list(zip(lo, hi)), constraints=cons,
+                                      options={"maxiter": 300, "ftol": 1e-12})
+        x = np.clip(res.x, lo, hi)
         feasible = hand_base_goal is None or np.linalg.norm(hand(x)) < 1e-4
         if feasible and np.linalg.norm(offset(x)) < best:
             best, best_x = float(np.linalg.norm(offset(x))), x
