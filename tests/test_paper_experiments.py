@@ -28,10 +28,11 @@ the suite (stated per test); the full-length runs and their figures are in READM
     target, README.md);
   * balance on the tilting platform, 6 deg forward and 9 deg backward (the largest
     tilts at which the CoM can be held over the centroid; diagrams/balance_tilt.yaml
-    and balance_tilt_no_com.yaml), estimator in the loop, the first 13 s (the swing
-    starts at 2 s: the backward peak at 8 s and the forward one at 12 s): with the CoM
-    task no fall and CoM error <= 4 cm (issue target; measured 1.15 cm over the full
-    20 s), without it a fall or at least twice the error (measured: a fall at 8.1 s).
+    and balance_tilt_no_com.yaml), estimator in the loop, the first 17 s (the swing
+    ramps in from 2 s over one 8 s period; then the forward peak at 12 s and the
+    backward one at 16 s): with the CoM task no fall and CoM error <= 4 cm (issue
+    target; measured 1.15 cm over the full 20 s), without it a fall or at least twice
+    the error (measured: a fall at 8.0 s).
 """
 
 from pathlib import Path
@@ -144,11 +145,11 @@ def test_slope_max_one_climb_with_the_estimator():
 def test_balance_tilt_within_4cm_and_half_the_posture_only_error():
     m = {}
     for name in ("balance_tilt", "balance_tilt_no_com"):
-        s = scenario(name, ["duration=13.0"])
+        s = scenario(name, ["duration=17.0"])
         assert s.state_source == "estimator"
         assert (s.terrain.tilt.amplitude_deg, s.terrain.tilt.negative_amplitude_deg) == (6.0, 9.0)
         m[name] = run(scenario=s, progress=False).metrics
-        print(f"\n{name}, 13 s: fell {m[name]['fell']} at {m[name]['fell_time_s']} s, CoM "
+        print(f"\n{name}, 17 s: fell {m[name]['fell']} at {m[name]['fell_time_s']} s, CoM "
               f"error max {m[name]['com_error_max_m'] * 100:.2f} cm")
     balance, posture_only = m["balance_tilt"], m["balance_tilt_no_com"]
     assert balance["fell"] is False and balance["tilt_max_deg"] > 8.5, balance
