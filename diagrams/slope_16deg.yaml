@@ -18,6 +18,9 @@
 # robot gets over the ramp's foot and 0.55-0.57 m up the ramp, and falls on the way
 # back down (27.5 s on Python 3.11, 24.4 s on 3.12; README.md). Session 14: the
 # corner band below; 3.11 no fall (climbs 0.57, 0.46, 0.18 m), 3.12 a fall at 26.8 s.
+# Session 15: the estimator's first touch of the ramp counts the wheels' 1.2 mm sink;
+# the first climb no longer stalls at the foot, and both fall on the first way down
+# (25.1 / 26.1 s after 0.62 m; README.md).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0

@@ -12,18 +12,19 @@ the suite (stated per test); the full-length runs and their figures are in READM
     loop, compressed as above, one climb (the target 0.975 m ahead, 0.25 m up in 6 s;
     session 12's file: the inequality QP, the CoM slope from the contact plane): no
     fall, the whole robot onto the ramp (base tilt >= 15 deg) and >= 0.1 m up it
-    (measured 0.14 m, both Pythons); without the person force observer it falls
-    (measured at 8.25 s). The full run's three climbs do not meet the issue's target
-    on both Pythons (README.md) and the test does not claim it;
+    (measured 0.66-0.67 m with session 15's wheel sink at the foot, 0.14 m before);
+    without the person force observer it falls (measured at 9.7-9.9 s). The full
+    run's three climbs do not meet the issue's target (README.md) and the test does not
+    claim it;
   * hand square (diagrams/hand_rectangle.yaml), as the scenario runs (estimator in the
     loop, sensor noise and biases on): the first two sides (1 s + 6 s): RMS <= 1 mm,
     max <= 3 mm (issue targets), the hand measured in the true state;
   * upper-body compliance (diagrams/upper_body_compliance.yaml), estimator in the loop,
     the first 8.7 s (two table points, the torso and the forearm pushes): no fall, each
     push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s;
-  * the steepest ramp climbed (diagrams/slope_max.yaml, 8 deg), compressed as the 7 deg
-    climb, one climb (the target 1.241 m ahead, 0.125 m up in 6 s): no fall, climbed
-    >= 0.7 m (measured 0.945 m), slip under 5 % of the time (the CoM error, 2.86 cm
+  * the steepest ramp climbed (diagrams/slope_max.yaml, 9 deg), compressed as the 7 deg
+    climb, one climb (the target 1.239 m ahead, 0.141 m up in 6 s): no fall, climbed
+    >= 0.7 m (measured 0.96 m), slip under 5 % of the time (the CoM error, 3.19 cm
     measured, is printed, not asserted: the scenario's CoM goal offset costs the 3 cm
     target, README.md);
   * balance on the tilting platform, 6 deg forward and 9 deg backward (the largest
@@ -72,9 +73,10 @@ def test_slope_7deg_one_climb_with_the_estimator():
 def test_slope_16deg_one_climb_gets_onto_the_ramp_with_the_hand_force_observer():
     """One compressed climb of the file as it is (session 12: the inequality QP, the
     CoM slope from the contact plane, the observer's stop handling): the whole robot
-    gets onto the ramp (base tilt over 15 deg) and up it without a fall (measured on
-    both Pythons: 0.14 m, tilt 15.9 deg). Without the person's force in the model it
-    falls on the way (measured: at 8.25 s)."""
+    gets onto the ramp (base tilt over 15 deg) and up it without a fall (measured,
+    session 15, with the wheels' sink in the first touch of the ramp: 0.66 m on Python
+    3.12, 0.67 m on 3.11, tilt 16.2 deg; 0.14 m before). Without the person's force in
+    the model it falls on the way (measured: at 9.7-9.9 s)."""
     compressed = [
         "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
         "disturbances.person.start_time=2.0",
@@ -129,12 +131,12 @@ def test_slope_max_one_climb_with_the_estimator():
     s = scenario("slope_max", [
         "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
         "disturbances.person.start_time=2.0",
-        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 1.241, 0, 0.125], "
-        "[11.0, 1.241, 0, 0.125]]",
+        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 1.239, 0, 0.141], "
+        "[11.0, 1.239, 0, 0.141]]",
         "duration=11.0"])
-    assert s.state_source == "estimator" and s.terrain.slope_deg == 8.0
+    assert s.state_source == "estimator" and s.terrain.slope_deg == 9.0
     m = run(scenario=s, progress=False).metrics
-    print(f"\nslope_max (8 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, CoM "
+    print(f"\nslope_max (9 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, CoM "
           f"error max {m['com_error_max_m'] * 100:.2f} cm, slip fraction "
           f"{m['wheel_slip_fraction']:.4f}")
     assert m["fell"] is False, m

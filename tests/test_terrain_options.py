@@ -238,6 +238,36 @@ def test_a_wheel_coming_down_leaves_the_ramp_within_the_corner_band():
     assert not corner_leaving(True, 0.05) and not corner_leaving(False, 0.0)
 
 
+def test_a_sunk_wheel_touches_the_ramp_earlier():
+    """A plain disk of radius R whose centre sits `sink` below R on the board (the
+    compressed wheel) gets the ramp's normal from where its centre is R from the
+    ramp's surface: that distance from the terrain heights (the closest of the ramp's
+    surface points, sampled), R just past the returned first touch and over R just
+    before it; sink / tan(a) before the rigid disk's first touch. The corner band
+    moves with it."""
+    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
+    a, R, sink = math.radians(16.0), WHEEL_RADIUS, 0.0012
+    foot = terrain.ramp_foot_x
+    surface_x = np.linspace(foot, foot + 0.3, 30001)
+    surface = np.column_stack([surface_x, [terrain.height(x) for x in surface_x]])
+
+    def gap(x):  # distance from the sunk centre to the ramp's surface, minus R
+        return float(np.min(np.hypot(*(surface - [x, R - sink]).T))) - R
+
+    def ramp_normal(x, **kw):
+        return terrain.wheel_normal(x, 0.0, R, sink=sink, **kw)[0] != 0.0
+
+    rigid = foot - R * math.tan(a / 2)
+    xs = np.linspace(rigid - 0.01, rigid + 0.002, 1201)
+    first = next(x for x in xs if ramp_normal(x))
+    assert first == pytest.approx(rigid - sink / math.tan(a), abs=2e-5)
+    assert gap(first + 1e-4) < 0.0 < gap(first - 1e-4)
+    assert not ramp_normal(first - 1e-4)
+    assert terrain.in_corner_band(first + 0.005, 0.0, R, 0.015, sink=sink)
+    assert not terrain.in_corner_band(first - 1e-4, 0.0, R, 0.015, sink=sink)
+    assert not ramp_normal(first + 0.005, leaving=True, corner_band=0.015)
+
+
 @pytest.mark.parametrize("A_deg, B_deg", [(9.0, None), (6.0, 9.0), (9.0, 0.0)])
 def test_tilt_trajectory_swings_between_its_amplitudes_smoothly(A_deg, B_deg):
     """The platform's prescribed angle peaks at +A and -B once ramped in, starts from

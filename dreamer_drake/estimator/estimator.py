@@ -221,7 +221,8 @@ class EstimatorConfig:
     # Static compression of each wheel under the robot's weight (m): the base sits this
     # much lower than the rigid-wheel kinematics put it. Measured on the simulated
     # rollers (SAP contact, 10 spheres): 1.2 mm (base z at rest -1.17 to -1.26 mm); on
-    # hardware, measure the base height on the floor. Applied to the start pose.
+    # hardware, measure the base height on the floor. Applied to the start pose, and to
+    # where a wheel first touches a ramp at its foot (Terrain.wheel_normal's sink).
     wheel_deflection: float = 0.0012
     # Terrain-aided position (with a terrain map; 0: off): while the wheels straddle an
     # edge of the map the base's tilt tells where they are; the horizontal position is
@@ -837,7 +838,8 @@ class EstimatorCore:
         for i, (c, was) in enumerate(zip(centres, was_leaving)):
             # The last answer holds only inside the band (corner_leaving).
             held = bool(was > 0.5) and in_band is not None and in_band(
-                c[0], c[1], self._wheel_points[i].radius, band)
+                c[0], c[1], self._wheel_points[i].radius, band,
+                sink=self.config.wheel_deflection)
             travel = float(v_base[0] + _cross(omega, c - q[self._pos])[0])
             out[i] = 1.0 if corner_leaving(held, travel) else 0.0
         return out
@@ -856,8 +858,11 @@ class EstimatorCore:
         for i, p in enumerate(centres):
             # A map that knows wheels (model.terrain.Terrain) gives the surface the
             # wheel rolls on; else the normal under its centre.
+            # The wheel sits wheel_deflection lower on the board than a rigid one, so
+            # it touches the ramp at the foot that much earlier (Terrain.wheel_normal).
             n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius,
-                                        leaving=bool(leaving[i] > 0.5), corner_band=band)
+                                        leaving=bool(leaving[i] > 0.5), corner_band=band,
+                                        sink=self.config.wheel_deflection)
                            if wheel_normal is not None else self.terrain.normal(p[0], p[1]),
                            float)
             out.append(n / np.linalg.norm(n))

@@ -149,7 +149,7 @@ class Terrain:
 
     def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0,
                      rolling_x: float = 1.0, leaving: bool = False,
-                     corner_band: float = 0.0) -> np.ndarray:
+                     corner_band: float = 0.0, sink: float = 0.0) -> np.ndarray:
         """The normal of the surface a wheel centred over (x, y) rolls on. Its contact
         surface: spheres of `radius` whose centres lie on a circle of radius `lead`
         about the wheel's centre, in the wheel's plane (the simulated rollers: 0.09 m
@@ -176,30 +176,38 @@ class Terrain:
         the ramp's normal there a controller plans it to roll on down the ramp, into
         the board, and forbids the board's way out (the constraint is bilateral): the
         16 deg climbs' rear wheels stopped 4 mm past the first touch on the way down
-        (session 14), the model's front-wheel load 55 N over the plant's."""
+        (session 14), the model's front-wheel load 55 N over the plant's.
+
+        sink (m): how far the wheel, compressed under its load, sits lower on the board
+        than a rigid one; it touches the ramp sink / tan(a) earlier (4.2 mm for 1.2 mm
+        at 16 deg). Without it a climbing rear wheel of the simulated robot, already
+        wedged in the corner (touching the board with 123-168 N and the ramp), was
+        still given the board's normal: the model planned it on along the board into
+        the ramp and the base stalled there (session 15)."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
-            start = self._first_touch(radius, lead, rolling_x)
+            start = self._first_touch(radius, lead, rolling_x, sink)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
             if start <= x <= x_top and not (leaving and x < start + corner_band):
                 return np.array([-math.sin(a), 0.0, math.cos(a)])
         return self.normal(x, y)
 
     def in_corner_band(self, x: float, y: float, radius: float, corner_band: float,
-                       lead: float = 0.0, rolling_x: float = 1.0) -> bool:
+                       lead: float = 0.0, rolling_x: float = 1.0, sink: float = 0.0) -> bool:
         """Whether a wheel centred over (x, y) is within corner_band past its first
         touch of the ramp (wheel_normal's arguments)."""
         a = self.ramp_angle()
         if a <= 0 or abs(y) > 0.5 * self.config.ramp_width:
             return False
-        start = self._first_touch(radius, lead, rolling_x)
+        start = self._first_touch(radius, lead, rolling_x, sink)
         return start <= x < start + corner_band
 
-    def _first_touch(self, radius, lead, rolling_x) -> float:
-        """x of a wheel centre where it first touches the ramp (wheel_normal)."""
+    def _first_touch(self, radius, lead, rolling_x, sink=0.0) -> float:
+        """x of a wheel centre where it first touches the ramp (wheel_normal), the
+        centre at height radius + lead - sink on the board."""
         a = self.ramp_angle()
         reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
-        return self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
+        return self.ramp_foot_x + ((radius + lead - sink) * math.cos(a) - radius
                                    - lead * reach) / math.sin(a)
 
     def distance_along_ramp(self, x: float) -> float:
