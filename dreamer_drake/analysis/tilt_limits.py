@@ -61,6 +61,13 @@ class _PostureSpace:
         return self.model.plant.CalcCenterOfMassPositionInWorld(
             self.Set(x), [self.model.model_instance])
 
+    def Inner(self, margin: float, who: str):
+        """(lo, hi): the joint bounds `margin` (rad) inside the limits."""
+        lo, hi = self.lo + margin, self.hi - margin
+        if np.any(lo > hi):
+            raise ValueError(f"{who}: margin {margin} rad leaves no range to a joint")
+        return lo, hi
+
     def RandomStarts(self, nominal, restarts, seed):
         rng = np.random.default_rng(seed)
         return [nominal] + [rng.uniform(self.lo, self.hi) for _ in range(restarts)]
@@ -231,9 +238,7 @@ def min_centroid_offset(model, alpha_deg: float, direction_deg: float, nominal,
     c_xy + c_z tan(alpha) d; the distance along d shrinks by cos(alpha) seen from above.
     margin: the joints kept that far (rad) inside their limits."""
     space = _PostureSpace(model)
-    lo, hi = space.lo + margin, space.hi - margin
-    if np.any(lo > hi):
-        raise ValueError(f"min_centroid_offset: margin {margin} rad leaves no range to a joint")
+    lo, hi = space.Inner(margin, "min_centroid_offset")
     centroid = space.triangle.mean(axis=0)
     a = math.radians(alpha_deg)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
@@ -276,9 +281,7 @@ def balance_posture(model, direction_deg: float, nominal, margin=0.0, restarts=8
     centroid = space.triangle.mean(axis=0)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
     d_perp = np.array([-d[1], d[0]])
-    lo, hi = space.lo + margin, space.hi - margin
-    if np.any(lo > hi):
-        raise ValueError(f"balance_posture: margin {margin} rad leaves no range to a joint")
+    lo, hi = space.Inner(margin, "balance_posture")
 
     def tan_alpha(x):
         c = space.Com(x)

@@ -31,7 +31,7 @@ from dreamer_drake.tasks.base_task import BaseTask
 
 
 class BaseFollowHandTask(BaseTask):
-    # deadband: m of hand displacement ignored; heading_kp: 1/s^2 of the heading hold.
+    # deadband: m of hand displacement ignored (heading_kp: BaseTask's heading hold).
     extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01}
 
     def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
@@ -71,7 +71,7 @@ class BaseFollowHandTask(BaseTask):
         v_goal = self.VelocityGoal(d)
         u = self.kd * (np.array([v_goal[0], v_goal[1], 0.0]) - kin.xd)
         yaw_goal = self.GoalAt(tick).position(tick.t)[2]
-        u[2] += self._params["heading_kp"] * math.remainder(yaw_goal - kin.x[2], 2 * math.pi)
+        u[2] += self.HeadingHold(math.remainder(yaw_goal - kin.x[2], 2 * math.pi))
         amax = self._params["max_acceleration"]
         if math.isfinite(amax) and np.linalg.norm(u) > amax:
             u = u * (amax / np.linalg.norm(u))

@@ -25,7 +25,8 @@ class BaseTask(Task):
     # need not move it: measured, with 0 the base level's 1.8 m/s^2 up the ramp came
     # out as 0.3 and the base stalled at the foot of the 16 deg ramp.
     # heading_kp (1/s^2): a stiffness on the yaw alone, towards the goal's yaw, added to
-    # the level's feedback (so x and y may stay compliant, kp 0, with the heading held).
+    # the level's feedback (so x and y may stay compliant, kp 0, with the heading held;
+    # not under the feedback's max_acceleration).
     extra_parameters = {"yaw_compensation": 0.0, "xy_compensation": 0.0, "heading_kp": 0.0}
     # 1/kg, 1/(kg m^2): in the null space of the levels above the base's inverse
     # inertia is ~1e-2; weaker directions (the base against a world-fixed hand near
@@ -68,11 +69,15 @@ class BaseTask(Task):
         return TaskKinematics(np.array([p[0], p[1], yaw]), self._J @ tick.v, self._J,
                               np.zeros(3))
 
+    def HeadingHold(self, yaw_error: float) -> float:
+        """The heading hold's yaw acceleration for a (wrapped) yaw error."""
+        return self._params["heading_kp"] * yaw_error
+
     def Command(self, tick, kin):
         u, e = super().Command(tick, kin)
         if self._params["heading_kp"] > 0.0:
             u = u.copy()
-            u[2] += self._params["heading_kp"] * e[2]
+            u[2] += self.HeadingHold(e[2])
         return u, e
 
     def Error(self, x, x_goal):
