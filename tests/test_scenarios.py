@@ -219,3 +219,15 @@ def test_skill_parameters_are_set_before_the_run_and_checked():
                        ({"kinesthetic.com.slope_offset": -1.0}, "slope_offset")):
         with pytest.raises(ValueError, match=match):
             make_skills(Scenario(skill_parameters=bad))
+
+
+def test_following_the_hand_force_needs_the_observer():
+    """A base that follows the estimated hand force without the observer running would
+    never move: a clear error naming the task and the setting, at build."""
+    key = {"kinesthetic.base_follow_hand.force_gain": 0.015}
+    with pytest.raises(ValueError, match=r"base_follow_hand.*force_gain.*hand_force_observer"):
+        make_skills(Scenario(skill_parameters=key))
+    s = Scenario(skill_parameters=key)
+    s.hand_force_observer.enabled = True
+    assert make_skills(s)["kinesthetic"].task("base_follow_hand").Parameters()[
+        "force_gain"] == 0.015

@@ -408,6 +408,26 @@ def test_follow_hand_velocity_goal_law():
         BaseFollowHandTask(kp=1.0, kd=1.0, hand_task=ComTask(kp=1.0, kd=1.0))
 
 
+def test_follow_hand_force_law():
+    """With force_gain > 0 the base follows the estimated hand force, not the hand's
+    displacement: zero inside the force dead band, force_gain times the excess along
+    the force beyond it, the speed limit on the norm."""
+    from dreamer_drake.tasks import BaseFollowHandTask
+    hand = HandBaseTask(kp=1.0, kd=1.0, goal=np.zeros(3))
+    task = BaseFollowHandTask(kp=5.0, kd=4.0, max_velocity=0.35, hand_task=hand)
+    task.SetParameter("force_gain", 0.015)
+    task.SetParameter("force_deadband", 4.0)
+    far = np.array([0.3, 0.0])  # a hand displacement that alone would ask 0.35 m/s
+    np.testing.assert_array_equal(task.VelocityGoal(far, np.array([2.0, -3.0, 9.0])), 0.0)
+    F = np.array([-12.0 * math.cos(0.4), -12.0 * math.sin(0.4), 30.0])
+    np.testing.assert_allclose(task.VelocityGoal(far, F),
+                               0.015 * 8.0 * F[:2] / 12.0, rtol=1e-12)
+    np.testing.assert_allclose(task.VelocityGoal(far, np.array([0.0, 100.0, 0.0])),
+                               [0.0, 0.35], atol=1e-12)
+    task.SetParameter("force_gain", 0.0)  # off again: the displacement law
+    np.testing.assert_allclose(task.VelocityGoal(far, F), [0.35, 0.0], atol=1e-12)
+
+
 def test_follow_hand_displacement_is_the_hand_base_error_in_world_axes(model, cset):
     """At a random state with the base yawed, the displacement equals the hand's
     position relative to the base, from the plant's own frames, minus the hand task's

@@ -73,6 +73,15 @@ def make_skills(scenario) -> dict:
             skills[name].SetParameter(rest, value)
         except (KeyError, ValueError) as e:
             raise ValueError(f"skill_parameters: '{key}': {e}") from None
+    for skill in skills.values():
+        for level in skill.levels:
+            for task in level.tasks:
+                if task.Parameters().get("force_gain", 0.0) > 0 and \
+                        not scenario.hand_force_observer.enabled:
+                    raise ValueError(
+                        f"skill '{skill.name}', task '{task.name}': force_gain "
+                        f"{task.Parameters()['force_gain']} follows the estimated hand "
+                        f"force, which needs hand_force_observer.enabled: true")
     if scenario.initial_skill not in skills:
         raise ValueError(f"initial_skill: unknown skill '{scenario.initial_skill}', have "
                          f"{sorted(skills)}")

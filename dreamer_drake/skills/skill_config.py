@@ -56,6 +56,11 @@ class TaskConfig:
     follow: str = ""
     # base_follow_hand task: hand displacement ignored (m).
     deadband: float = 0.01
+    # base_follow_hand task: > 0 follows the person's force estimated at the hand
+    # (needs hand_force_observer) instead of the hand's displacement: m/s of base speed
+    # per N, with a dead band of force_deadband (N).
+    force_gain: float = 0.0
+    force_deadband: float = 5.0
     # base and base_follow_hand tasks: the stiffness (1/s^2) holding the heading at the
     # goal's yaw (goal: [x, y, yaw]; base_follow_hand uses only the yaw; 0 off).
     heading_kp: float = 0.0
@@ -112,7 +117,8 @@ def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
 
 # The TaskConfig fields that are run-time parameters of a task type.
 TASK_PARAMETERS = {
-    "base_follow_hand": ("deadband", "heading_kp", "yaw_compensation", "xy_compensation"),
+    "base_follow_hand": ("deadband", "heading_kp", "yaw_compensation", "xy_compensation",
+                         "force_gain", "force_deadband"),
     "base": ("heading_kp", "yaw_compensation", "xy_compensation"),
     "com": ("slope_offset", "external_force_offset", "slope_from_contacts"),
 }

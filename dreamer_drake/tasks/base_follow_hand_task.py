@@ -15,6 +15,14 @@ inertia, the bump at the ramp's foot) acts at the hand, ~1 m up, and tips the ro
 forward over its front wheel (measured: the 7 deg scenario fell at the ramp's foot).
 Following, the wheels push the base and the person only displaces the hand a few cm.
 
+Following the force instead (force_gain > 0, m/s per N; needs the hand force
+observer): v_goal = sat(force_gain dz(F_xy)), F the person's force estimated at the
+hand (TickData.hand_force), dz a dead band of force_deadband (N). Why: on a steep ramp
+the CoM level above uses the arm too; at 16 deg it held the hand 19 cm ahead of its
+rest point while the person pulled with 3 N, and the displacement law read that as a
+pull and asked the base for its full 0.35 m/s up the ramp on the way down (measured,
+session 16). The force is the person's alone.
+
 An optional heading hold (heading_kp > 0) pulls the yaw to the task's goal yaw (the
 third goal value, world frame). Off by default: the pull on the right hand, 0.22 m off
 the base's centre line, turns the base (up to 0.4-0.9 rad on the ramp, measured), but
@@ -32,7 +40,11 @@ from dreamer_drake.tasks.base_task import BaseTask
 
 class BaseFollowHandTask(BaseTask):
     # deadband: m of hand displacement ignored (heading_kp: BaseTask's heading hold).
-    extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01}
+    # force_gain (m/s per N, 0 = off): follow the person's force estimated at the hand
+    # (TickData.hand_force, hand_force_observer.py) instead of the hand's displacement,
+    # v_goal = sat(force_gain dz(F_xy)) with a dead band of force_deadband (N).
+    extra_parameters = {**BaseTask.extra_parameters, "deadband": 0.01,
+                        "force_gain": 0.0, "force_deadband": 5.0}
 
     def __init__(self, name="base_follow_hand", *, hand_task, **kwargs):
         # hand_task: the HandBaseTask whose goal is the hand's rest point (read at each
@@ -55,20 +67,25 @@ class BaseFollowHandTask(BaseTask):
         d_B = R.T @ (p_H - X.translation()) - goal
         return (R @ d_B)[:2]
 
-    def VelocityGoal(self, d) -> np.ndarray:
-        """v_goal for the hand displacement d (planar, world axes)."""
+    def VelocityGoal(self, d, force=None) -> np.ndarray:
+        """v_goal for the hand displacement d (planar, world axes), or with force_gain
+        > 0 for the estimated hand force (planar, world axes)."""
+        if self._params["force_gain"] > 0:
+            d, gain, db = np.asarray(force, float)[:2], self._params["force_gain"], \
+                self._params["force_deadband"]
+        else:
+            gain, db = self.kp, self._params["deadband"]
         n = float(np.linalg.norm(d))
-        db = self._params["deadband"]
-        if n <= db:
+        if not n > db:
             return np.zeros(2)
-        v = self.kp * (n - db) * d / n
+        v = gain * (n - db) * d / n
         vmax = self._params["max_velocity"]
         speed = float(np.linalg.norm(v))
         return v * (vmax / speed) if speed > vmax else v
 
     def Command(self, tick, kin):
         d = self.HandDisplacement(tick)
-        v_goal = self.VelocityGoal(d)
+        v_goal = self.VelocityGoal(d, tick.hand_force)
         u = self.kd * (np.array([v_goal[0], v_goal[1], 0.0]) - kin.xd)
         yaw_goal = self.GoalAt(tick).position(tick.t)[2]
         u[2] += self.HeadingHold(math.remainder(yaw_goal - kin.x[2], 2 * math.pi))
