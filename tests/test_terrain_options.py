@@ -236,6 +236,16 @@ def test_a_wheel_coming_down_leaves_the_ramp_within_the_corner_band():
     assert corner_leaving(False, -0.05) and corner_leaving(True, 0.0)
     assert corner_leaving(True, -0.005) and not corner_leaving(False, -0.005)
     assert not corner_leaving(True, 0.05) and not corner_leaving(False, 0.0)
+    # A band wider than the first touch's distance to the foot (it covers the
+    # estimate's drift along the ramp): leaving, a wheel centred over the ramp within
+    # it gets the board's normal too, not the one under its centre.
+    wide = 0.08
+    over_ramp = terrain.ramp_foot_x + 0.03
+    assert terrain.normal(over_ramp)[2] < 0.97  # under its centre: the ramp
+    np.testing.assert_allclose(n(over_ramp, True, b=wide), board)
+    np.testing.assert_allclose(n(over_ramp, False, b=wide), ramp)
+    np.testing.assert_allclose(n(start + wide + 1e-4, True, b=wide), ramp)
+    assert terrain.in_corner_band(over_ramp, 0.0, R, wide)
 
 
 def test_a_sunk_wheel_touches_the_ramp_earlier():

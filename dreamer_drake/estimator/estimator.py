@@ -241,7 +241,10 @@ class EstimatorConfig:
     # At the ramp's foot, a wheel coming down within this (m) past its first touch of
     # the ramp is given the board's normal, and keeps it while it stands in the band
     # (Terrain.wheel_normal's corner_band, terrain.corner_leaving; 0: off, the ramp's
-    # from the first touch whichever way the wheel moves).
+    # from the first touch whichever way the wheel moves). Wider than the first
+    # touch's distance from the foot (18 mm at 16 deg) it also covers the estimate's
+    # drift along the ramp, which the map cannot see until the wheels straddle the
+    # foot (measured: 5.7 cm up the ramp after a 16 deg climb and most of the way down).
     corner_band: float = 0.0
     # Base linear velocity aided by the accelerometer (1/s; 0: the odometry alone): the
     # velocity is integrated from the accelerometer (R f - g) and pulled towards the

@@ -176,7 +176,9 @@ class Terrain:
         the ramp's normal there a controller plans it to roll on down the ramp, into
         the board, and forbids the board's way out (the constraint is bilateral): the
         16 deg climbs' rear wheels stopped 4 mm past the first touch on the way down
-        (session 14), the model's front-wheel load 55 N over the plant's.
+        (session 14), the model's front-wheel load 55 N over the plant's. A band
+        reaching past the foot gives the board's normal over the ramp too: the caller's
+        position may be that far up the ramp from the wheel's (an estimate's drift).
 
         sink (m): how far the wheel, compressed under its load, sits lower on the board
         than a rigid one; it touches the ramp sink / tan(a) earlier (4.2 mm for 1.2 mm
@@ -188,7 +190,9 @@ class Terrain:
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
             start = self._first_touch(radius, lead, rolling_x, sink)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
-            if start <= x <= x_top and not (leaving and x < start + corner_band):
+            if start <= x <= x_top:
+                if leaving and x < start + corner_band:
+                    return np.array([0.0, 0.0, 1.0])  # the board's
                 return np.array([-math.sin(a), 0.0, math.cos(a)])
         return self.normal(x, y)
 
