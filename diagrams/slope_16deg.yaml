@@ -21,6 +21,9 @@
 # Session 15: the estimator's first touch of the ramp counts the wheels' 1.2 mm sink;
 # the first climb no longer stalls at the foot, and both fall on the first way down
 # (25.1 / 26.1 s after 0.62 m; README.md).
+# Session 16: the skill below (a heading level above the hand, the base following the
+# person's estimated force) and a corner band that covers the estimate's drift along
+# the ramp: no fall in 55 s, three climbs up and back down across the foot (README.md).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
@@ -67,25 +70,48 @@ hand_force_observer:
   # ran the plain estimate (stop_margin 0), whose error, the hip's and elbow's stop
   # torques read as a force of the person, is what got the robot over the ramp's foot
   # (README.md); the contact-plane slope below does that now.
-skill_parameters:
-  # The CoM goal c tan(slope) downhill of the centroid at the static floor (9.7 cm at
-  # 16 deg with the hand held: c = 0.34 m), the slope taken from the plane through the
-  # three contact points (session 12): at the ramp's foot the mean of the wheels'
-  # normals said 5 deg where the base stood at 12, and the CoM level, holding that
-  # goal, kept the base from advancing (a stall with the front wheel on the ramp).
-  kinesthetic.com.slope_offset: 0.34
-  kinesthetic.com.slope_from_contacts: 1.0
-  kinesthetic.base_follow_hand.xy_compensation: 1.0
-  kinesthetic.base_follow_hand.yaw_compensation: 1.0
-  kinesthetic.base_follow_hand.heading_kp: 16.0
-  kinesthetic.base_follow_hand.max_velocity: 0.35
-# At the ramp's foot a rear wheel coming down is given the board's normal from 15 mm
-# past its first touch of the ramp (session 14; estimator.corner_band): with the
-# ramp's there, the model planned the rear wheels on down the ramp into the board and
-# forbade their way out along it; the base stopped with them in the corner and tipped
-# backwards (3.11: a fall at 27.5 s without, no fall in 55 s with; README.md).
+# The kinesthetic skill of this file (it replaces the built-in one): CoM > heading >
+# hand relative to base > base following the hand > posture.
+#  * com: the goal c tan(slope) downhill of the centroid at the static floor (9.7 cm
+#    at 16 deg with the hand held: c = 0.34 m), the slope taken from the plane through
+#    the three contact points (session 12): at the ramp's foot the mean of the wheels'
+#    normals said 5 deg where the base stood at 12, and the CoM level, holding that
+#    goal, kept the base from advancing (a stall with the front wheel on the ramp).
+#  * base_heading above the hand (session 16): the yaw held at 0, critically damped.
+#    Below the hand (the built-in skill's heading_kp on the base level), the QP,
+#    holding the wheels' friction cones (the front wheel carries only its 50 N least
+#    load here), dropped the base level and kept the hand level's reaction on the
+#    base: 20-40 rad/s^2 of yaw on those ticks, the base turned 0.7 rad in 0.3 s at
+#    the top of the first climb and fell (25.1 / 26.1 s on Python 3.11 / 3.12).
+#    Above it, the hand gives way instead: 3.11 got through the first way down.
+#  * base_follow_hand follows the person's force estimated at the hand (force_gain,
+#    session 16), not the hand's displacement: the CoM level holds the hand 19 cm
+#    ahead of its rest point on this ramp, which the displacement law read as a pull
+#    and drove the base up the ramp at its 0.35 m/s limit while the person led it
+#    down. xy_compensation, yaw_compensation 1: the levels above's reaction cancelled
+#    (with 0 the base level's 1.8 m/s^2 up the ramp came out as 0.3; session 6); up
+#    to the paper's 0.35 m/s.
+skills:
+  - name: kinesthetic
+    levels:
+      - [{type: com, kp: 25, kd: 10, max_velocity: 0.1, max_acceleration: 1.0,
+          slope_offset: 0.34, slope_from_contacts: 1.0}]
+      - [{type: base_heading, kp: 16, kd: 8}]
+      - [{type: hand_base, kp: 100, kd: 20, goal: [0.3265, -0.2164, 1.0146]}]
+      - [{type: base_follow_hand, follow: hand_base, kp: 5, kd: 4, max_velocity: 0.35,
+          force_gain: 0.015, force_deadband: 4.0, xy_compensation: 1.0,
+          yaw_compensation: 1.0}]
+      - [{type: posture, kp: 30, kd: 11}]
+# At the ramp's foot a wheel coming down is given the board's normal from its first
+# touch of the ramp up to corner_band past it (session 14; estimator.corner_band):
+# with the ramp's there, the model planned the rear wheels on down the ramp into the
+# board and forbade their way out along it. Session 16: 8 cm, not 15 mm: the estimate
+# drifts along the ramp (5.7 cm up it when the rear wheels reached the foot on the
+# first way down), and with 15 mm every way down stopped dead with the rear wheels in
+# the corner, the person pulling 85-170 N and the base tilting back to 18 deg; with 8
+# cm the base crosses at 0.08-0.3 m/s, the person pulling under 6 N.
 estimator:
-  corner_band: 0.015
+  corner_band: 0.08
 # The motors' limits, the wheels' least load (50 N) and a friction cone under the
 # terrain's (0.6 of 0.8) and the joint limits, as inequalities of the lexicographic QP
 # (session 12; controller/inequality_qp.py).

@@ -9,13 +9,11 @@ the suite (stated per test); the full-length runs and their figures are in READM
     up the ramp (the paper: about 0.9 m; the full run: 0.85 m), base speed <= 0.5 m/s
     (the follow task's limit) and the wheels slipping (> 5 cm/s) under 5 % of the time;
   * kinesthetic slope climbing, 16 deg (diagrams/slope_16deg.yaml), estimator in the
-    loop, compressed as above, one climb (the target 0.975 m ahead, 0.25 m up in 6 s;
-    session 12's file: the inequality QP, the CoM slope from the contact plane): no
-    fall, the whole robot onto the ramp (base tilt >= 15 deg) and >= 0.1 m up it
-    (measured 0.66-0.67 m with session 15's wheel sink at the foot, 0.14 m before);
-    without the person force observer it falls (measured at 9.7-9.9 s). The full
-    run's three climbs do not meet the issue's target (README.md) and the test does not
-    claim it;
+    loop, compressed as above, one climb up and back down (the target 0.975 m ahead,
+    0.25 m up in 6 s, back in 6 s): no fall, the whole robot onto the ramp (base tilt
+    >= 15 deg), >= 0.3 m up it, back on the board at the end, the person's pull under
+    40 N while the base crosses the foot (the full runs' figures, three climbs across
+    sensor seeds, are in README.md);
   * hand square (diagrams/hand_rectangle.yaml), as the scenario runs (estimator in the
     loop, sensor noise and biases on): the first two sides (1 s + 6 s): RMS <= 1 mm,
     max <= 3 mm (issue targets), the hand measured in the true state;
@@ -70,31 +68,40 @@ def test_slope_7deg_one_climb_with_the_estimator():
     assert m["wheel_slip_fraction"] < 0.05, m
 
 
-def test_slope_16deg_one_climb_gets_onto_the_ramp_with_the_hand_force_observer():
-    """One compressed climb of the file as it is (session 12: the inequality QP, the
-    CoM slope from the contact plane, the observer's stop handling): the whole robot
-    gets onto the ramp (base tilt over 15 deg) and up it without a fall (measured,
-    session 15, with the wheels' sink in the first touch of the ramp: 0.66 m on Python
-    3.12, 0.67 m on 3.11, tilt 16.2 deg; 0.14 m before). Without the person's force in
-    the model it falls on the way (measured: at 9.7-9.9 s)."""
-    compressed = [
+def test_slope_16deg_one_climb_up_and_back_down_across_the_foot():
+    """One compressed climb of the file as it is, up and back down (the person's
+    target 0.975 m ahead and 0.25 m up in 6 s, back in 6 s, then held): the whole robot
+    gets onto the ramp (base tilt over 15 deg) and up it, and comes back down across
+    the ramp's foot onto the board without a fall. The way down is where every full
+    run fell before session 16: the rear wheels stopped dead in the corner, the person
+    pulled up to 170 N and the base tilted back to 18 deg. So: the person's pull stays
+    under 40 N while the base is over the foot (measured, session 16, with the 8 cm
+    corner band: under 6 N in the full runs)."""
+    import numpy as np
+    from dreamer_drake.scenario.metrics_probe import SIGNALS
+    s = scenario("slope_16deg", [
         "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
         "disturbances.person.start_time=2.0",
-        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 0.975, 0, 0.25], [11.0, 0.975, 0, 0.25]]",
-        "duration=11.0"]
-    metrics = {}
-    for observer in (True, False):
-        s = scenario("slope_16deg", compressed + [f"hand_force_observer.enabled={str(observer).lower()}"])
-        assert s.state_source == "estimator" and s.inequality_qp.enabled
-        m = metrics[observer] = run(scenario=s, progress=False).metrics
-        print(f"\nslope 16 deg, one climb, observer {observer}: climbed "
-              f"{m['distance_climbed_m']:.3f} m, tilt max {m['tilt_max_deg']:.1f} deg, fell "
-              f"{m['fell']} at {m['fell_time_s']} s")
-    on = metrics[True]
-    assert on["fell"] is False, on
-    assert on["distance_climbed_m"] >= 0.1 and on["tilt_max_deg"] >= 15.0, on
-    assert on["wheel_slip_fraction"] < 0.05, on
-    assert metrics[False]["fell"] is True, metrics[False]
+        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 0.975, 0, 0.25], "
+        "[14.0, 0, 0, 0], [17.0, 0, 0, 0]]",
+        "duration=17.0"])
+    assert s.state_source == "estimator" and s.inequality_qp.enabled
+    r = run(scenario=s, progress=False)
+    m = r.metrics
+    x = r.signals[SIGNALS.index("base_x")]
+    F = np.hypot(r.signals[SIGNALS.index("person_force_x")],
+                 r.signals[SIGNALS.index("person_force_y")])
+    foot = (x > 0.95) & (x < 1.1) & (r.times > 8.0)  # the rear wheels at the foot
+    print(f"\nslope 16 deg, one climb up and down: climbed {m['distance_climbed_m']:.3f} m, "
+          f"tilt max {m['tilt_max_deg']:.1f} deg, fell {m['fell']} at {m['fell_time_s']} s, "
+          f"base x at the end {x[-1]:.3f} m, person's pull over the foot max "
+          f"{F[foot].max() if foot.any() else float('nan'):.1f} N, slip fraction "
+          f"{m['wheel_slip_fraction']:.4f}")
+    assert m["fell"] is False, m
+    assert m["distance_climbed_m"] >= 0.3 and m["tilt_max_deg"] >= 15.0, m
+    assert x[-1] < 0.8, x[-1]  # back on the board (the foot at 0.9 m)
+    assert foot.sum() > 10 and F[foot].max() < 40.0, F[foot].max()
+    assert m["wheel_slip_fraction"] < 0.05, m
 
 
 def test_hand_square_two_sides_with_the_estimator():
