@@ -23,8 +23,8 @@
 # (25.1 / 26.1 s after 0.62 m; README.md).
 # Session 16: the skill below (a heading level above the hand, the base following the
 # person's estimated force) and a corner band that covers the estimate's drift along
-# the ramp: no fall in 5 of 6 full runs (sensor seeds 0-2, both Pythons), three climbs
-# up and back down across the foot; the sixth fell on the board (README.md).
+# the ramp: no fall in 6 of 8 full runs (sensor seeds 0-3, both Pythons), three climbs
+# up and back down across the foot; two fell (26.9 s, 43.2 s; README.md).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
