@@ -37,7 +37,7 @@ initial_pose:
   # The front wheel 0.16 m before the foot of the ramp (x = 0.9 m).
   x: 0.50
   joints_deg: {right_j3: 90.0}
-initial_skill: kinesthetic
+initial_skill: kinesthetic_steep
 events:
   - {kind: enable_upper_body, time: 8.0}
   - {kind: enable_base, time: 10.0}
@@ -71,14 +71,14 @@ hand_force_observer:
   # ran the plain estimate (stop_margin 0), whose error, the hip's and elbow's stop
   # torques read as a force of the person, is what got the robot over the ramp's foot
   # (README.md); the contact-plane slope below does that now.
-# The kinesthetic skill of this file (it replaces the built-in one): CoM > heading >
-# hand relative to base > base following the hand > posture.
+# The built-in kinesthetic_steep skill: CoM > heading > hand relative to base > base
+# following the hand > posture (controller/paper_skills.py), with these parameters.
 #  * com: the goal c tan(slope) downhill of the centroid at the static floor (9.7 cm
 #    at 16 deg with the hand held: c = 0.34 m), the slope taken from the plane through
 #    the three contact points (session 12): at the ramp's foot the mean of the wheels'
 #    normals said 5 deg where the base stood at 12, and the CoM level, holding that
 #    goal, kept the base from advancing (a stall with the front wheel on the ramp).
-#  * base_heading above the hand (session 16): the yaw held at 0, critically damped.
+#  * base_heading above the hand (session 16): the yaw held at 0, kp 16, kd 8.
 #    Below the hand (the built-in skill's heading_kp on the base level), the QP,
 #    holding the wheels' friction cones (the front wheel carries only its 50 N least
 #    load here), dropped the base level and kept the hand level's reaction on the
@@ -92,17 +92,14 @@ hand_force_observer:
 #    down. xy_compensation, yaw_compensation 1: the levels above's reaction cancelled
 #    (with 0 the base level's 1.8 m/s^2 up the ramp came out as 0.3; session 6); up
 #    to the paper's 0.35 m/s.
-skills:
-  - name: kinesthetic
-    levels:
-      - [{type: com, kp: 25, kd: 10, max_velocity: 0.1, max_acceleration: 1.0,
-          slope_offset: 0.34, slope_from_contacts: 1.0}]
-      - [{type: base_heading, kp: 16, kd: 8}]
-      - [{type: hand_base, kp: 100, kd: 20, goal: [0.3265, -0.2164, 1.0146]}]
-      - [{type: base_follow_hand, follow: hand_base, kp: 5, kd: 4, max_velocity: 0.35,
-          force_gain: 0.015, force_deadband: 4.0, xy_compensation: 1.0,
-          yaw_compensation: 1.0}]
-      - [{type: posture, kp: 30, kd: 11}]
+skill_parameters:
+  kinesthetic_steep.com.slope_offset: 0.34
+  kinesthetic_steep.com.slope_from_contacts: 1.0
+  kinesthetic_steep.base_follow_hand.force_gain: 0.015
+  kinesthetic_steep.base_follow_hand.force_deadband: 4.0
+  kinesthetic_steep.base_follow_hand.xy_compensation: 1.0
+  kinesthetic_steep.base_follow_hand.yaw_compensation: 1.0
+  kinesthetic_steep.base_follow_hand.max_velocity: 0.35
 # At the ramp's foot a wheel coming down is given the board's normal from its first
 # touch of the ramp up to corner_band past it (session 14; estimator.corner_band):
 # with the ramp's there, the model planned the rear wheels on down the ramp into the

@@ -231,3 +231,18 @@ def test_following_the_hand_force_needs_the_observer():
     s.hand_force_observer.enabled = True
     assert make_skills(s)["kinesthetic"].task("base_follow_hand").Parameters()[
         "force_gain"] == 0.015
+
+
+def test_the_steep_ramp_skill_holds_the_heading_above_the_hand():
+    """kinesthetic_steep is the kinesthetic skill with a heading level between the CoM
+    and the hand (the same tasks otherwise, the hand's rest point included)."""
+    skills = make_skills(Scenario())
+    steep, plain = skills["kinesthetic_steep"], skills["kinesthetic"]
+    names = [[t.name for t in level.tasks] for level in steep.levels]
+    assert names == [["com"], ["base_heading"], ["hand_base"], ["base_follow_hand"],
+                     ["posture"]]
+    assert [[t.name for t in level.tasks] for level in plain.levels] == \
+        [n for n in names if n != ["base_heading"]]
+    assert (steep.task("base_heading").kp, steep.task("base_heading").kd) == (16.0, 8.0)
+    np.testing.assert_array_equal(steep.task("hand_base").goal.position(0.0),
+                                  plain.task("hand_base").goal.position(0.0))

@@ -7,7 +7,8 @@ import numpy as np
 
 from dreamer_drake.controller.skill import Level, Skill
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
-from dreamer_drake.tasks import BaseFollowHandTask, BaseTask, ComTask, HandBaseTask, HandPositionTask, PostureTask
+from dreamer_drake.tasks import (BaseFollowHandTask, BaseHeadingTask, BaseTask, ComTask,
+                                 HandBaseTask, HandPositionTask, PostureTask)
 
 
 def nominal_posture() -> np.ndarray:
@@ -59,17 +60,23 @@ KINESTHETIC_COM_SLOPE_OFFSET = 0.14
 def kinesthetic_skill(hand_base_goal=NOMINAL_HAND_BASE, *, hand_kp=100.0, hand_kd=20.0,
                       follow_kp=5.0, follow_kd=4.0, max_speed=0.5,
                       com_slope_offset=KINESTHETIC_COM_SLOPE_OFFSET,
-                      posture_law="weighted") -> Skill:
+                      posture_law="weighted", name="kinesthetic",
+                      heading_gains=None) -> Skill:
     """The slope skill: CoM > hand relative to base > base following the hand >
     posture. The paper's hierarchy plus a base level below the hand: the base drives
     where the person pulls the hand (BaseFollowHandTask; follow_kp 0 makes it a plain
     damping of the base, the paper's passive base). com_slope_offset 0: the paper's
-    CoM goal (the centroid) on slopes too."""
+    CoM goal (the centroid) on slopes too. heading_gains (kp, kd): a heading level
+    (BaseHeadingTask, yaw goal 0) between the CoM and the hand (the steep ramp's
+    skill, kinesthetic_steep: diagrams/slope_16deg.yaml says why)."""
     hand = HandBaseTask(kp=hand_kp, kd=hand_kd, goal=hand_base_goal)
     com = com_task()
     com.SetParameter("slope_offset", com_slope_offset)
-    return Skill("kinesthetic", [
+    heading = [] if heading_gains is None else \
+        [Level([BaseHeadingTask(kp=heading_gains[0], kd=heading_gains[1])])]
+    return Skill(name, [
         Level([com]),
+        *heading,
         Level([hand]),
         Level([BaseFollowHandTask(kp=follow_kp, kd=follow_kd, max_velocity=max_speed,
                                   hand_task=hand)]),
@@ -102,5 +109,6 @@ def safe_skill() -> Skill:
 def builtin_skills() -> dict:
     """name -> Skill of every skill the package provides."""
     skills = [hold_skill(), safe_skill(), balance_skill(), kinesthetic_skill(),
+              kinesthetic_skill(name="kinesthetic_steep", heading_gains=(16.0, 8.0)),
               hand_tracking_skill(goal=(0.45, -0.2, 1.0))]
     return {s.name: s for s in skills}

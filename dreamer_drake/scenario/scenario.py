@@ -68,7 +68,7 @@ class Scenario:
     # False: it takes the base's plane under every wheel.
     estimator_terrain_map: bool = True
     initial_pose: InitialPoseConfig = field(default_factory=InitialPoseConfig)
-    # Extra skills (added to the built-in hold, safe, balance, kinesthetic,
+    # Extra skills (added to the built-in hold, safe, balance, kinesthetic, kinesthetic_steep,
     # hand_tracking; a skill of the same name replaces the built-in one).
     skills: list[SkillConfig] = field(default_factory=list)
     # Run-time parameters of the skills set before the run, 'skill.task.param': value
