@@ -244,3 +244,55 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
     for band, vxs in ((0.015, (0.0,)), (0.015, (0.1,)), (0.015, (0.1, 0.0)),
                       (0.015, (-0.1, 0.1)), (0.0, (-0.1,))):
         np.testing.assert_allclose(normals(band, vxs), [ramp, ramp, ramp], atol=1e-12)
+
+
+def test_the_tilt_locates_a_base_whose_estimate_has_not_reached_the_edge(straddle_run):
+    """EstimatorConfig.terrain_position_search: the simulated robot's true pose with its
+    front wheel 3 cm onto the ramp (rear wheels on the board) and an estimate 6 cm
+    behind it, all three wheels on the board for the map. The local linearization sees
+    one plane and corrects nothing; the search finds the shift whose plane under the
+    wheels has the true tilt, towards the truth (limited to terrain_position_max).
+    Where the tilt fits the map already (all wheels on the ramp) or fits no shift (a
+    3 deg rock on the flat board, far from the edge) it corrects nothing either."""
+    from dreamer_drake.estimator.estimator import EstimatorCore
+    r = straddle_run
+    model, terrain = r["model"], None
+    from dreamer_drake.model.terrain import Terrain, TerrainConfig
+    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=SLOPE_DEG))
+    ix = model.indices.base_q
+    on_ramp = np.abs(r["true_normals"][0::3]) > 0.1
+    first = int(np.argmax(on_ramp[0]))  # the front wheel's first sample on the ramp
+    k = first + int(np.argmax(r["wheel_x"][0, first:] > r["wheel_x"][0, first] + 0.03))
+    assert on_ramp[0, k] and not on_ramp[1:, k].any(), "front on the ramp, rear on the board"
+    q_true = r["true"][:model.nq, k]
+    q_est = q_true.copy()
+    q_est[ix[4]] -= 0.06
+
+    def correction(q, search):
+        core = EstimatorCore(model, EstimatorConfig(terrain_position_search=search),
+                             terrain=terrain)
+        return core._TerrainPositionError(q, core._WheelCentres(q))
+
+    local = correction(q_est, 0.0)
+    found = correction(q_est, 0.1)
+    print(f"\n6 cm behind the truth: local {local * 1e3} mm, searched {found * 1e3} mm")
+    np.testing.assert_allclose(local, 0.0, atol=1e-12)
+    # terrain_position_max (5 cm) limits the step; the next ticks, straddling in the
+    # estimate too, are the local linearization's.
+    assert 0.045 <= found[0] <= 0.0500001 and abs(found[1]) < 1e-9
+    # Pulled there, the local linearization takes over and lands within a cm.
+    q_near = q_est.copy()
+    q_near[ix[4]] += found[0]
+    for _ in range(200):
+        q_near[ix[4]] += 0.05 * correction(q_near, 0.1)[0]
+    print(f"after the pull: {(q_near[ix[4]] - q_true[ix[4]]) * 1e3:+.1f} mm from the truth")
+    assert abs(q_near[ix[4]] - q_true[ix[4]]) < 0.01
+    # All wheels on the ramp at the end of the drive: the tilt fits, nothing to find.
+    q_end = r["true"][:model.nq, -1].copy()
+    np.testing.assert_allclose(correction(q_end, 0.1), 0.0, atol=1e-12)
+    # A 3 deg pitch on the flat board at the start, 0.3 m from the edge: no shift fits.
+    from pydrake.math import RollPitchYaw, RotationMatrix
+    q_rock = r["true"][:model.nq, 0].copy()
+    R = RotationMatrix(RollPitchYaw(0.0, math.radians(-3.0), 0.0)).ToQuaternion()
+    q_rock[ix[:4]] = [R.w(), R.x(), R.y(), R.z()]
+    np.testing.assert_allclose(correction(q_rock, 0.1), 0.0, atol=1e-12)

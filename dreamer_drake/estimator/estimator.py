@@ -82,7 +82,10 @@ Per tick (EstimatorCore.Step):
    from the odometry alone.
 5. Base position: p += v dt; with a terrain map, while the wheels straddle an edge
    of it (the ramp's foot), the horizontal position is also pulled (terrain_position_
-   gain) to where the map's plane under the wheels has the filter's tilt.
+   gain) to where the map's plane under the wheels has the filter's tilt; where the
+   map has one plane under the estimated wheels but the tilt is off it (the estimate
+   short of an edge the wheels have reached), the nearest shift whose plane fits the
+   tilt is searched for (terrain_position_search).
 6. Thorax from the wire: q_thorax = q_hip, qd_thorax = qd_hip (the thorax encoder is
    read and checked, not used).
 7. Terrain normals: "base_plane" (no terrain map): every wheel gets the base's z axis
@@ -238,6 +241,16 @@ class EstimatorConfig:
     terrain_position_step: float = 0.005
     terrain_position_min_slope: float = 0.05
     terrain_position_max: float = 0.05
+    # The same correction from further away (m; 0: off): where the map is one plane
+    # under the estimated wheels but the filter's tilt is off that plane's by more than
+    # terrain_position_search_gate (rad), the shifts along the map's x and y axes up to
+    # this far are tried, and the one whose plane fits the tilt best (within half the
+    # gate) is the correction. The local linearization alone cannot see an edge the
+    # estimate has not reached yet: on the way down a 16 deg ramp the estimate was 5.7
+    # cm up the ramp (the wheels creep, the odometry counts them rolling) while the
+    # rear wheels were already on the board (session 17).
+    terrain_position_search: float = 0.0
+    terrain_position_search_gate: float = 0.02
     # At the ramp's foot, a wheel coming down within this (m) past its first touch of
     # the ramp is given the board's normal, and keeps it while it stands in the band
     # (Terrain.wheel_normal's corner_band, terrain.corner_leaving; 0: off, the ramp's
@@ -313,7 +326,8 @@ class EstimatorConfig:
                      "wheel_deflection", "calibration_max_tilt_deg",
                      "velocity_fusion_gain", "velocity_fusion_bias_gain",
                      "velocity_fusion_gate",
-                     "velocity_fusion_max_slip", "velocity_fusion_tilt_gate", "corner_band"):
+                     "velocity_fusion_max_slip", "velocity_fusion_tilt_gate", "corner_band",
+                     "terrain_position_search", "terrain_position_search_gate"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
@@ -765,13 +779,44 @@ class EstimatorCore:
         h = self.config.terrain_position_step
         D = np.column_stack([(self._MapPlaneNormal(xy + h * e) - n0)[:2] / h
                              for e in (np.array([1.0, 0.0]), np.array([0.0, 1.0]))])
+        z = quat_to_matrix(q[self._quat])[:, 2]
         if np.linalg.norm(D) < self.config.terrain_position_min_slope:
-            return np.zeros(2)
-        r = (quat_to_matrix(q[self._quat])[:, 2] - n0)[:2]
+            return self._TerrainPositionSearch(xy, z, n0)
+        r = (z - n0)[:2]
         d = np.linalg.lstsq(D, r, rcond=1e-3)[0]
         limit = self.config.terrain_position_max
         norm = float(np.linalg.norm(d))
         return d * (limit / norm) if norm > limit else d
+
+    def _TerrainPositionSearch(self, xy, z, n0) -> np.ndarray:
+        """Horizontal position correction (m) where the map is one plane under the
+        wheels xy (its normal n0) and the filter's z axis is not on it
+        (EstimatorConfig.terrain_position_search): the shift along the map's x or y
+        axis, within the search distance, whose plane under the wheels fits z best,
+        if it fits within half the gate; else 0 (the tilt is then not the map's: the
+        base rocking, a wheel off the ground)."""
+        c = self.config
+        gate = c.terrain_position_search_gate
+        if c.terrain_position_search <= 0 or np.linalg.norm((z - n0)[:2]) <= gate:
+            return np.zeros(2)
+        step = 2.0 * c.terrain_position_step
+        k = max(1, int(math.ceil(c.terrain_position_search / step)))
+        best, best_fit = np.zeros(2), math.inf
+        for axis in (np.array([1.0, 0.0]), np.array([0.0, 1.0])):
+            for j in range(-k, k + 1):
+                if j == 0:
+                    continue
+                d = (j * step) * axis
+                fit = float(np.linalg.norm((z - self._MapPlaneNormal(xy + d))[:2]))
+                # The nearer of two equal fits (a tilt seen at both ends of a ramp).
+                if fit < best_fit - 1e-9 or (abs(fit - best_fit) <= 1e-9
+                                             and abs(j) * step < np.linalg.norm(best)):
+                    best, best_fit = d, fit
+        if best_fit > 0.5 * gate:
+            return np.zeros(2)
+        limit = c.terrain_position_max
+        norm = float(np.linalg.norm(best))
+        return best * (limit / norm) if norm > limit else best
 
     def WheelRows(self, q, normals) -> np.ndarray:
         """The 6 wheel rows of J_c (3 rolling, then 3 normal; the same rows as
