@@ -255,9 +255,9 @@ def test_the_tilt_locates_a_base_whose_estimate_has_not_reached_the_edge(straddl
     Where the tilt fits the map already (all wheels on the ramp) or fits no shift (a
     3 deg rock on the flat board, far from the edge) it corrects nothing either."""
     from dreamer_drake.estimator.estimator import EstimatorCore
+    from dreamer_drake.model.terrain import Terrain
     r = straddle_run
-    model, terrain = r["model"], None
-    from dreamer_drake.model.terrain import Terrain, TerrainConfig
+    model = r["model"]
     terrain = Terrain(TerrainConfig(kind="slope", slope_deg=SLOPE_DEG))
     ix = model.indices.base_q
     on_ramp = np.abs(r["true_normals"][0::3]) > 0.1

@@ -783,7 +783,11 @@ class EstimatorCore:
         if np.linalg.norm(D) < self.config.terrain_position_min_slope:
             return self._TerrainPositionSearch(xy, z, n0)
         r = (z - n0)[:2]
-        d = np.linalg.lstsq(D, r, rcond=1e-3)[0]
+        return self._LimitedShift(np.linalg.lstsq(D, r, rcond=1e-3)[0])
+
+    def _LimitedShift(self, d) -> np.ndarray:
+        """d scaled down to terrain_position_max if longer (a tilt error far from the
+        edge must not move the base far at once)."""
         limit = self.config.terrain_position_max
         norm = float(np.linalg.norm(d))
         return d * (limit / norm) if norm > limit else d
@@ -812,11 +816,7 @@ class EstimatorCore:
                 if fit < best_fit - 1e-9 or (abs(fit - best_fit) <= 1e-9
                                              and abs(j) * step < np.linalg.norm(best)):
                     best, best_fit = d, fit
-        if best_fit > 0.5 * gate:
-            return np.zeros(2)
-        limit = c.terrain_position_max
-        norm = float(np.linalg.norm(best))
-        return best * (limit / norm) if norm > limit else best
+        return np.zeros(2) if best_fit > 0.5 * gate else self._LimitedShift(best)
 
     def WheelRows(self, q, normals) -> np.ndarray:
         """The 6 wheel rows of J_c (3 rolling, then 3 normal; the same rows as
