@@ -28,7 +28,7 @@ from dreamer_drake.estimator import (
 from dreamer_drake.estimator.harness import (
     HOLD_POSTURE, SLOPE_POSTURE, HoldAndDrive, run_odometry_drive)
 from dreamer_drake.model import ControlModel
-from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WIRE
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, ENCODER_JOINTS, WHEEL_JOINTS, WIRE
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
 from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.robot.sensors import SensorConfig
@@ -269,6 +269,41 @@ def test_odometry_twist_solves_the_constraints(model, source):
         v_lin, omega, _ = core._Odometry(q, v, n, v[bv[:3]])
         assert np.allclose(v_lin, v[bv[3:]], atol=1e-9)
         assert np.allclose(omega, v[bv[:3]], atol=1e-9)
+
+
+def test_odometry_with_the_wheels_creep_solves_for_the_slip(model):
+    """With rolling_creep k each wheel's rolling row is u^T v_m = -k tau / R (tau its
+    measured torque): the base twist found makes the constraint model's rolling rows
+    equal that slip and its normal rows zero. A torque that is not finite gives that
+    wheel no slip (and no NaN)."""
+    k = 1.0e-4
+    core = EstimatorCore(model, EstimatorConfig(rolling_creep=k,
+                                                angular_velocity_source="constraints"))
+    cs = MakeDreamerConstraints(model)
+    ctx = model.plant.CreateDefaultContext()
+    bv = model.indices.base_v
+    rolling = [cs.names.index(f"{w}_rolling") for w in WHEEL_JOINTS]
+    normal = [cs.names.index(f"{w}_normal") for w in WHEEL_JOINTS]
+    motors = [ACTUATED_JOINTS.index(w) for w in WHEEL_JOINTS]
+    rng = np.random.default_rng(8)
+    for trial in range(4):
+        q, v = random_state(model, rng)
+        n = tilted_normals(rng)
+        hip, thorax = (model.indices.joints[j].v for j in WIRE)
+        v[thorax] = v[hip]
+        tau = rng.uniform(-20.0, 20.0, len(ACTUATED_JOINTS))
+        if trial == 3:
+            tau[motors[1]] = np.nan
+        slip = core._Creep(tau)
+        assert np.all(np.isfinite(slip))
+        expected = -k * np.nan_to_num(tau[motors], nan=0.0) / np.asarray(model.wheel_radius)
+        assert np.allclose(slip, expected, rtol=1e-12, atol=0.0)
+        v_lin, omega, _ = core._Odometry(q, v, n, None, None, slip)
+        v[bv[:3]], v[bv[3:]] = omega, v_lin
+        model.SetState(q, v, ctx)
+        Jv = cs.Calc(ctx, n).J @ v
+        assert np.allclose(Jv[rolling], slip, atol=1e-9)
+        assert np.abs(Jv[normal]).max() < 1e-9
 
 
 def test_ports_and_parameters(model):

@@ -23,6 +23,10 @@ Stated behaviour, checked here (logged every 10 ms):
     wheel slips against the foot) cut to under 60 %: the drive crosses the foot once,
     and the tilt locates the base only while straddling (driving up and back down
     across it, 71 mm -> 2 mm, measured).
+  * the wheels' creep (a fifth estimator, the defaults and rolling_creep): the
+    position error on the ramp and at the end cut to under a third of the defaults'
+    (measured: 31.6 -> 2.3 mm at the end; the coefficient was measured on the robot
+    held still, here it drives up onto the ramp and stops).
 The figures (max and mean errors, time spent wrong) are printed.
 """
 
@@ -49,6 +53,7 @@ SLOPE_DEG = 16.0
 X0 = 0.45  # start on the flat board; the ramp's foot is at x = 0.9
 LOG = 0.01
 TERRAIN_GAIN = 2.0  # 1/s, terrain_position_gain of the third estimator (the first has 0)
+CREEP = 1.0e-4  # m/s per N, the simulated plant's creep at its 1 ms step (ramp_creep)
 
 
 def angles_deg(a, b):
@@ -84,6 +89,11 @@ def straddle_run():
     # Everything on (the defaults).
     default = builder.AddSystem(Estimator(model, initial_pose=(X0, 0.0, 0.0),
                                           terrain=robot.sim.terrain))
+    # The defaults and the wheels' creep (the simulated plant's coefficient, measured
+    # with the robot held still on the ramp: analysis.ramp_creep).
+    creep = builder.AddSystem(Estimator(model, EstimatorConfig(rolling_creep=CREEP),
+                                        initial_pose=(X0, 0.0, 0.0),
+                                        terrain=robot.sim.terrain))
     logs = {}
     for name, port, n in (("true_normals", robot.GetOutputPort("true_terrain_normals"), 9),
                           ("true", robot.GetOutputPort("true_state"), model.nq + model.nv),
@@ -96,10 +106,12 @@ def straddle_run():
                           ("corrected_state", corrected.GetOutputPort("estimated_state"),
                            model.nq + model.nv),
                           ("default_state", default.GetOutputPort("estimated_state"),
+                           model.nq + model.nv),
+                          ("creep_state", creep.GetOutputPort("estimated_state"),
                            model.nq + model.nv)):
         logs[name] = builder.AddSystem(VectorLogSink(n, LOG))
         builder.Connect(port, logs[name].get_input_port())
-    for est in (with_map, base_plane, corrected, default):
+    for est in (with_map, base_plane, corrected, default, creep):
         builder.Connect(robot.GetOutputPort("sensor_bundle"), est.get_input_port())
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
@@ -296,3 +308,24 @@ def test_the_tilt_locates_a_base_whose_estimate_has_not_reached_the_edge(straddl
     R = RotationMatrix(RollPitchYaw(0.0, math.radians(-3.0), 0.0)).ToQuaternion()
     q_rock[ix[:4]] = [R.w(), R.x(), R.y(), R.z()]
     np.testing.assert_allclose(correction(q_rock, 0.1), 0.0, atol=1e-12)
+
+
+def test_the_wheels_creep_model_keeps_the_position_on_the_ramp(straddle_run):
+    """With estimator.rolling_creep (the coefficient measured with the robot held
+    still, analysis.ramp_creep) the rolling rows take the contacts' slip under their
+    traction: driving up onto the 16 deg ramp and standing there, the base's x error
+    at the end is under a third of the defaults' (which count the creep as standing
+    still: 31.6 mm measured, against 2.3 mm), and its largest error on the ramp is no
+    larger."""
+    r = straddle_run
+    i = r["model"].indices.base_q[4]
+    default = r["default_state"][i] - r["true"][i]
+    creep = r["creep_state"][i] - r["true"][i]
+    on_ramp = r["wheel_x"].min(axis=0) > r["ramp_foot"]  # all three wheels past the foot
+    print(f"\nbase x error at the end: defaults {default[-1] * 1e3:+.1f} mm, with the creep "
+          f"{creep[-1] * 1e3:+.1f} mm; max on the ramp {np.abs(default[on_ramp]).max() * 1e3:.1f}"
+          f" / {np.abs(creep[on_ramp]).max() * 1e3:.1f} mm")
+    assert on_ramp.sum() > 50  # at least 0.5 s on the ramp, logged every 10 ms
+    assert abs(default[-1]) > 0.015  # the creep is there to see
+    assert abs(creep[-1]) < abs(default[-1]) / 3
+    assert np.abs(creep[on_ramp]).max() <= np.abs(default[on_ramp]).max()

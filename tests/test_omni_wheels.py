@@ -242,3 +242,14 @@ def test_held_on_a_ramp_the_simulated_robot_slides_with_the_time_step():
     assert coarse.drift_mps < -0.005  # down the ramp
     assert np.all(coarse.rim_travel_mps < 0.1 * abs(coarse.drift_mps))  # sliding
     assert 0.4 <= fine.drift_mps / coarse.drift_mps <= 0.6
+    # The creep coefficient (estimator.rolling_creep): the slip along each loaded
+    # wheel's rolling direction is in proportion to its traction, with one coefficient
+    # for the wheels (1.0e-4 m/s per N at 1 ms, measured), halving with the step.
+    print(f"creep coefficient (m/s per N): {coarse.creep_coefficient} at 1 ms, "
+          f"{fine.creep_coefficient} at 0.5 ms; wheel torques {coarse.wheel_torque} N m")
+    loaded = np.isfinite(coarse.creep_coefficient)
+    assert loaded.sum() >= 2  # the two rear wheels hold the robot
+    k = coarse.creep_coefficient[loaded]
+    assert np.all(k > 0) and k.max() <= 1.1 * k.min()
+    assert 0.4 <= np.nanmean(fine.creep_coefficient) / k.mean() <= 0.6
+    assert np.all(np.isnan(flat.creep_coefficient))  # no traction on the board

@@ -17,6 +17,12 @@ regularization times the friction impulse, which is force times step) on the lig
 roller bodies, not of a friction limit: the ramp asks for a friction coefficient of 0.29
 against the terrain's 0.8. The real robot is not expected to creep like this.
 
+The creep coefficient (estimator.rolling_creep): per wheel, the slip of its contact
+along its rolling direction (the constraint model's rolling row times the true
+velocity, which is zero for rolling) over its traction (measured torque over radius),
+averaged over the window: k = -slip R / tau. Measured (session 18): 1.0e-4 m/s per N on
+each loaded wheel at 1 ms, on 7 and 16 deg; 0.50e-4 at 0.5 ms.
+
     python -m dreamer_drake.analysis.ramp_creep [--slope DEG] [--time-step S] ...
 """
 
@@ -27,10 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
 
+from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.estimator.harness import SLOPE_POSTURE, HoldAndDrive
 from dreamer_drake.model import ControlModel
-from dreamer_drake.model.robot_indices import WHEEL_JOINTS
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig, default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
 from dreamer_drake.robot.simulated_robot import SimulatedRobot
@@ -42,6 +50,15 @@ class RampCreep:
     time_step: float
     drift_mps: float  # base x velocity, mean over the window (negative: down the ramp)
     rim_travel_mps: np.ndarray  # per wheel, radius times the angle change per second
+    slip_mps: np.ndarray  # per wheel, the contact's mean slip along its rolling direction
+    wheel_torque: np.ndarray  # per wheel, the mean motor torque (N m)
+    # per wheel, -slip R / tau (m/s per N); nan where the wheel's torque is under
+    # MIN_TORQUE (no traction to compare with)
+    creep_coefficient: np.ndarray
+
+
+MIN_TORQUE = 1.0  # N m
+SAMPLE = 0.01  # s, the log's period
 
 
 def measure_ramp_creep(slope_deg=16.0, time_step=0.001, x=1.4, settle=1.0,
@@ -64,22 +81,43 @@ def measure_ramp_creep(slope_deg=16.0, time_step=0.001, x=1.4, settle=1.0,
     hold = builder.AddSystem(HoldAndDrive(model, posture=SLOPE_POSTURE))
     builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
     builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
+    state_log = builder.AddSystem(VectorLogSink(model.nq + model.nv, SAMPLE))
+    torque_log = builder.AddSystem(VectorLogSink(len(ACTUATED_JOINTS), SAMPLE))
+    builder.Connect(robot.GetOutputPort("true_state"), state_log.get_input_port())
+    builder.Connect(hold.get_output_port(), torque_log.get_input_port())
+    normal_log = builder.AddSystem(VectorLogSink(9, SAMPLE))
+    builder.Connect(robot.GetOutputPort("true_terrain_normals"), normal_log.get_input_port())
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     robot.SetStanding(robot.GetMyMutableContextFromRoot(ctx), x=x, joints=SLOPE_POSTURE)
-    simulator = Simulator(diagram, ctx)
-    robot_ctx = robot.GetMyContextFromRoot(ctx)
+    Simulator(diagram, ctx).AdvanceTo(duration)
+    times = state_log.FindLog(ctx).sample_times()
+    window = np.flatnonzero(times >= settle - 1e-9)
+    X = state_log.FindLog(ctx).data()[:, window]
+    normals = normal_log.FindLog(ctx).data()[:, window]
+    tau = torque_log.FindLog(ctx).data()[[ACTUATED_JOINTS.index(w) for w in WHEEL_JOINTS]]
+    tau = tau[:, window].mean(axis=1)
     ix = model.indices
     wheels = ix.q_indices(WHEEL_JOINTS)
-    samples = []
-    for t in (settle, duration):
-        simulator.AdvanceTo(t)
-        state = robot.GetOutputPort("true_state").Eval(robot_ctx)
-        samples.append((state[ix.base_q[4]], state[wheels].copy()))
-    span = duration - settle
+    span = times[window[-1]] - times[window[0]]
     radius = robot.sim.wheel_radius
-    return RampCreep(slope_deg, time_step, (samples[1][0] - samples[0][0]) / span,
-                     radius * np.abs(samples[1][1] - samples[0][1]) / span)
+    # The slip: the rolling rows (the terrain's normal under each true wheel) times the
+    # true velocity.
+    constraints = MakeDreamerConstraints(model)
+    rows = [constraints.names.index(f"{w}_rolling") for w in WHEEL_JOINTS]
+    ctx_model = model.plant.CreateDefaultContext()
+    slips = []
+    for k in range(X.shape[1]):
+        model.plant.SetPositions(ctx_model, X[:model.nq, k])
+        model.plant.SetVelocities(ctx_model, X[model.nq:, k])
+        slips.append(constraints.Calc(ctx_model, normals[:, k]).J[rows] @ X[model.nq:, k])
+    slip = np.mean(slips, axis=0)
+    loaded = np.abs(tau) >= MIN_TORQUE
+    coefficient = np.full(3, np.nan)
+    coefficient[loaded] = -slip[loaded] * radius / tau[loaded]
+    return RampCreep(slope_deg, time_step, (X[ix.base_q[4], -1] - X[ix.base_q[4], 0]) / span,
+                     radius * np.abs(X[wheels, -1] - X[wheels, 0]) / span, slip, tau,
+                     coefficient)
 
 
 def main(argv=None) -> int:
@@ -90,12 +128,15 @@ def main(argv=None) -> int:
                         help="plant time steps (s)")
     parser.add_argument("--duration", type=float, default=3.0)
     args = parser.parse_args(argv)
-    print("slope (deg)  step (ms)  base drift (mm/s)  wheel rim travel (mm/s)")
+    print("slope (deg)  step (ms)  base drift (mm/s)  wheel rim travel (mm/s)  "
+          "creep coefficient per wheel (1e-4 m/s per N; -: unloaded)")
     for slope in args.slope:
         for h in args.time_step:
             c = measure_ramp_creep(slope, h, duration=args.duration)
             print(f"{slope:10.1f}  {h * 1e3:9.2f}  {c.drift_mps * 1e3:17.2f}  "
-                  + " ".join(f"{v * 1e3:.2f}" for v in c.rim_travel_mps), flush=True)
+                  + " ".join(f"{v * 1e3:.2f}" for v in c.rim_travel_mps) + "  "
+                  + " ".join("-" if not np.isfinite(k) else f"{k * 1e4:.3f}"
+                             for k in c.creep_coefficient), flush=True)
     return 0
 
 

@@ -71,7 +71,11 @@ Per tick (EstimatorCore.Step):
    tested equal; the wire row is met by q_thorax = q_hip) is solved for the base
    part: angular_velocity_source "gyro" (default): w = R (gyro - b) and the linear
    velocity is the least-squares solution of the 6 wheel rows; "constraints": all 6
-   base velocities from the 6 wheel rows (also used while the IMU is bad).
+   base velocities from the 6 wheel rows (also used while the IMU is bad). With
+   rolling_creep k the rolling rows are u^T v_m = -k tau / R instead of 0: the
+   contact slips along the rolling direction in proportion to the wheel's traction
+   (tau its measured motor torque), as the simulated plant's regularized friction
+   does (12 mm/s held still on 16 deg, which the plain odometry counts as standing).
    The linear velocity is then aided by the accelerometer (velocity_fusion_gain > 0,
    after the start-up window, while the tilt filter has converged): v <- v + dt (R (f
    - b_v) - g) + dt k (v_odo - v) while |v_odo - v| < velocity_fusion_gate, b_v (the
@@ -133,7 +137,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.constraints import WheelContactPoint
-from dreamer_drake.model.robot_indices import ENCODER_JOINTS, WHEEL_JOINTS, WIRE
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, ENCODER_JOINTS, WHEEL_JOINTS, WIRE
 from dreamer_drake.model.terrain import corner_leaving
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 
@@ -259,6 +263,16 @@ class EstimatorConfig:
     # drift along the ramp, which the map cannot see until the wheels straddle the
     # foot (measured: 5.7 cm up the ramp after a 16 deg climb and most of the way down).
     corner_band: float = 0.0
+    # The wheels' creep (m/s per N; 0: none): a rolling contact slips along the wheel's
+    # rolling direction in proportion to its traction, which the odometry (rolling
+    # without slip, J_c v = 0) counts as the robot standing still. The rolling rows are
+    # then u^T v_m = -rolling_creep F, the traction F = tau / R from the wheel's
+    # measured torque. The simulated plant's, measured (analysis.ramp_creep, which
+    # prints it): 1.0e-4 at its 1 ms step, 0.5e-4 at 0.5 ms, the same on 7 and 16 deg
+    # and on each wheel (SAP's regularized friction: slip = regularization x impulse);
+    # uncompensated it slid the held robot 12 mm/s down 16 deg unseen. On hardware,
+    # measure it the same way (the robot held on a ramp, its drift over the wheels').
+    rolling_creep: float = 0.0
     # Base linear velocity aided by the accelerometer (1/s; 0: the odometry alone): the
     # velocity is integrated from the accelerometer (R f - g) and pulled towards the
     # odometry at this rate while they differ by less than velocity_fusion_gate; a
@@ -327,7 +341,8 @@ class EstimatorConfig:
                      "velocity_fusion_gain", "velocity_fusion_bias_gain",
                      "velocity_fusion_gate",
                      "velocity_fusion_max_slip", "velocity_fusion_tilt_gate", "corner_band",
-                     "terrain_position_search", "terrain_position_search_gate"):
+                     "terrain_position_search", "terrain_position_search_gate",
+                     "rolling_creep"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
@@ -439,6 +454,8 @@ class EstimatorCore:
         self._enc_v = idx.v_indices(ENCODER_JOINTS)
         self._vlim = np.array([idx.joints[n].velocity_limit for n in ENCODER_JOINTS])
         self._wheels = np.array([ENCODER_JOINTS.index(n) for n in WHEEL_JOINTS])
+        self._wheel_motors = np.array([ACTUATED_JOINTS.index(n) for n in WHEEL_JOINTS])
+        self._wheel_radius = np.asarray(model.wheel_radius, float)
         self._hip = ENCODER_JOINTS.index(WIRE[0])
         self._thorax = ENCODER_JOINTS.index(WIRE[1])
         self._q_thorax = idx.joints[WIRE[1]].q
@@ -566,6 +583,7 @@ class EstimatorCore:
             s, bundle[B.encoder_positions], bundle[B.encoder_velocities], active, messages,
             check_jumps=s[L.initialized][0] > 0.5)
         wheels_ok = bool(np.all(enc_ok[self._wheels]))
+        creep = self._Creep(bundle[B.measured_torques])
         q = s[L.q].copy()
         v = s[L.v].copy()
         q[self._enc_q] = enc_q
@@ -643,7 +661,7 @@ class EstimatorCore:
             # the wheels' angular velocity (the constraint model), along gravity. The
             # accelerometer-observable part is left to the integral term: a robot
             # settling on its rollers rocks, and its rocking rate is not the bias.
-            _, _, omega_c = self._Odometry(q, v, s[L.normals], None, "constraints")
+            _, _, omega_c = self._Odometry(q, v, s[L.normals], None, "constraints", creep)
             if gated:
                 s[L.init_count] += 1
                 s[L.init_acc] += acc
@@ -666,7 +684,8 @@ class EstimatorCore:
         centres = None  # the wheel centres at the final q, where computed on the way
         if wheels_ok:
             source = c.angular_velocity_source if imu_ok else "constraints"
-            v_lin, omega, omega_c = self._Odometry(q, v, s[L.normals], omega_world, source)
+            v_lin, omega, omega_c = self._Odometry(q, v, s[L.normals], omega_world, source,
+                                                   creep)
             if (imu_ok and not startup and c.yaw_bias_tau > 0
                     and float(np.linalg.norm(omega_c)) < c.yaw_bias_max_rate
                     and float(np.linalg.norm(v_lin)) < c.yaw_bias_max_speed):
@@ -843,13 +862,27 @@ class EstimatorCore:
             rows[3 + i] = n @ J[0:3]
         return rows
 
-    def _Odometry(self, q, v, normals, omega_world, source=None):
-        """Base (linear velocity, angular velocity) in world from J_c v = 0, and the
-        angular velocity of the constraints alone; source "gyro": the angular velocity
-        is omega_world, "constraints": the constraints' one."""
+    def _Creep(self, wheel_torques_all) -> np.ndarray:
+        """The rolling rows' slip (3, m/s), -rolling_creep tau / R per wheel from the
+        measured motor torques (ACTUATED_JOINTS order); zero where a torque is not
+        finite (the odometry then assumes rolling, as with rolling_creep 0)."""
+        k = self.config.rolling_creep
+        if k == 0:
+            return np.zeros(len(WHEEL_JOINTS))
+        tau = np.asarray(wheel_torques_all, float)[self._wheel_motors]
+        tau = np.where(np.isfinite(tau), tau, 0.0)
+        return -k * tau / self._wheel_radius
+
+    def _Odometry(self, q, v, normals, omega_world, source=None, creep=None):
+        """Base (linear velocity, angular velocity) in world from J_c v = s (s: the
+        rolling rows' slip, _Creep; zero: rolling without slip), and the angular
+        velocity of the constraints alone; source "gyro": the angular velocity is
+        omega_world, "constraints": the constraints' one."""
         source = source or self.config.angular_velocity_source
         J = self.WheelRows(q, normals)
         rhs = -J[:, self._joint_cols] @ v[self._joint_cols]
+        if creep is not None:
+            rhs[:3] += creep  # the rolling rows come first (WheelRows)
         J_b = J[:, self._base_v]
         twist = np.linalg.solve(J_b, rhs)
         if source == "gyro":
