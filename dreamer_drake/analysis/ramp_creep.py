@@ -20,10 +20,15 @@ against the terrain's 0.8. The real robot is not expected to creep like this.
 The creep coefficient (estimator.rolling_creep): per wheel, the slip of its contact
 along its rolling direction (the constraint model's rolling row times the true
 velocity, which is zero for rolling) over its traction (measured torque over radius),
-averaged over the window: k = -slip R / tau. Measured (session 18): 1.0e-4 m/s per N on
-each loaded wheel at 1 ms, on 7 and 16 deg; 0.50e-4 at 0.5 ms.
+averaged over the window: k = -slip R / tau. Measured (session 18, this 2-core machine,
+Drake 1.51.1): held still, 1.0e-4 m/s per N on each loaded wheel at 1 ms, on 7 and 16
+deg, 0.50e-4 at 0.5 ms; driven along the 16 deg ramp (--speed) it is lower and depends
+on the direction: 0.80 / 0.98e-4 up at 0.1 / 0.2 m/s, 0.68 / 0.72e-4 down. The
+scenarios take 0.8e-4, the mean of the four driven figures: a linear slip law is this
+creep's first approximation, within about 25 % while driving.
 
-    python -m dreamer_drake.analysis.ramp_creep [--slope DEG] [--time-step S] ...
+    python -m dreamer_drake.analysis.ramp_creep [--slope DEG] [--time-step S]
+        [--speed M/S ...] [--duration S]
 """
 
 import argparse
@@ -36,7 +41,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
 from dreamer_drake.constraints import MakeDreamerConstraints
-from dreamer_drake.estimator.harness import SLOPE_POSTURE, HoldAndDrive
+from dreamer_drake.estimator.harness import (
+    SLOPE_POSTURE, DrivePath, HoldAndDrive, base_twist_to_wheel_speeds)
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig, default_plant_config
@@ -62,12 +68,18 @@ SAMPLE = 0.01  # s, the log's period
 
 
 def measure_ramp_creep(slope_deg=16.0, time_step=0.001, x=1.4, settle=1.0,
-                       duration=3.0) -> RampCreep:
+                       duration=3.0, speed=0.0) -> RampCreep:
     """The drift of the held robot standing at ground x on a ramp of slope_deg (the
-    ramp's foot at 0.9 m; 0: the flat board), between settle and duration seconds."""
+    ramp's foot at 0.9 m; 0: the flat board), between settle and duration seconds.
+    speed (m/s, along the ramp, + up): the wheels driven at it instead of held (the
+    travel centred on x); the drift is then the base's x velocity less the commanded
+    speed's."""
     if not (0.0 < settle < duration):
         raise ValueError(f"need 0 < settle < duration, got settle={settle}, "
                          f"duration={duration}")
+    if speed != 0.0 and settle < 1.0:
+        raise ValueError(f"settle: {settle} s is too short for a driven run (the wheels "
+                         "start at 0.5 s and reach the speed at 1.0 s)")
     if not (math.isfinite(time_step) and 0.0 < time_step <= 0.002):
         raise ValueError(f"time_step: {time_step} s is out of range (0, 0.002]")
     model = ControlModel()
@@ -78,7 +90,13 @@ def measure_ramp_creep(slope_deg=16.0, time_step=0.001, x=1.4, settle=1.0,
     builder = DiagramBuilder()
     robot = builder.AddSystem(SimulatedRobot(SimulatedPlantConfig(
         plant=plant_config, terrain=terrain)))
-    hold = builder.AddSystem(HoldAndDrive(model, posture=SLOPE_POSTURE))
+    # Set down at rest first: accelerating while the rollers settle tips it over.
+    path = DrivePath(segments=[(duration, 0.0, speed, 0.0)], blend=0.5, rest=0.5)
+    W = base_twist_to_wheel_speeds(model)
+    cos_a = math.cos(math.radians(slope_deg))
+    x = x - 0.5 * speed * cos_a * (duration - path.rest)
+    hold = builder.AddSystem(HoldAndDrive(model, wheel_speeds=lambda t: W @ path.twist(t),
+                                          posture=SLOPE_POSTURE))
     builder.Connect(robot.GetOutputPort("true_state"), hold.get_input_port())
     builder.Connect(hold.get_output_port(), robot.GetInputPort("motor_torques"))
     state_log = builder.AddSystem(VectorLogSink(model.nq + model.nv, SAMPLE))
@@ -115,7 +133,8 @@ def measure_ramp_creep(slope_deg=16.0, time_step=0.001, x=1.4, settle=1.0,
     loaded = np.abs(tau) >= MIN_TORQUE
     coefficient = np.full(3, np.nan)
     coefficient[loaded] = -slip[loaded] * radius / tau[loaded]
-    return RampCreep(slope_deg, time_step, (X[ix.base_q[4], -1] - X[ix.base_q[4], 0]) / span,
+    drift = (X[ix.base_q[4], -1] - X[ix.base_q[4], 0]) / span - speed * cos_a
+    return RampCreep(slope_deg, time_step, drift,
                      radius * np.abs(X[wheels, -1] - X[wheels, 0]) / span, slip, tau,
                      coefficient)
 
@@ -126,17 +145,21 @@ def main(argv=None) -> int:
                         help="ramp angles (deg; 0: the flat board)")
     parser.add_argument("--time-step", type=float, nargs="+", default=[0.001],
                         help="plant time steps (s)")
+    parser.add_argument("--speed", type=float, nargs="+", default=[0.0],
+                        help="wheels driven at this speed along the ramp (m/s, + up; "
+                             "0: held)")
     parser.add_argument("--duration", type=float, default=3.0)
     args = parser.parse_args(argv)
-    print("slope (deg)  step (ms)  base drift (mm/s)  wheel rim travel (mm/s)  "
+    print("slope (deg)  step (ms)  speed (m/s)  base drift (mm/s)  wheel rim travel (mm/s)  "
           "creep coefficient per wheel (1e-4 m/s per N; -: unloaded)")
     for slope in args.slope:
         for h in args.time_step:
-            c = measure_ramp_creep(slope, h, duration=args.duration)
-            print(f"{slope:10.1f}  {h * 1e3:9.2f}  {c.drift_mps * 1e3:17.2f}  "
-                  + " ".join(f"{v * 1e3:.2f}" for v in c.rim_travel_mps) + "  "
-                  + " ".join("-" if not np.isfinite(k) else f"{k * 1e4:.3f}"
-                             for k in c.creep_coefficient), flush=True)
+            for v in args.speed:
+                c = measure_ramp_creep(slope, h, duration=args.duration, speed=v)
+                print(f"{slope:10.1f}  {h * 1e3:9.2f}  {v:11.2f}  {c.drift_mps * 1e3:17.2f}  "
+                      + " ".join(f"{r * 1e3:.2f}" for r in c.rim_travel_mps) + "  "
+                      + " ".join("-" if not np.isfinite(k) else f"{k * 1e4:.3f}"
+                                 for k in c.creep_coefficient), flush=True)
     return 0
 
 

@@ -268,10 +268,11 @@ class EstimatorConfig:
     # without slip, J_c v = 0) counts as the robot standing still. The rolling rows are
     # then u^T v_m = -rolling_creep F, the traction F = tau / R from the wheel's
     # measured torque. The simulated plant's, measured (analysis.ramp_creep, which
-    # prints it): 1.0e-4 at its 1 ms step, 0.5e-4 at 0.5 ms, the same on 7 and 16 deg
-    # and on each wheel (SAP's regularized friction: slip = regularization x impulse);
-    # uncompensated it slid the held robot 12 mm/s down 16 deg unseen. On hardware,
-    # measure it the same way (the robot held on a ramp, its drift over the wheels').
+    # prints it): held still 1.0e-4 at its 1 ms step (0.5e-4 at 0.5 ms), the same on 7
+    # and 16 deg and on each wheel; driven along the ramp 0.7-1.0e-4 (SAP's
+    # regularized friction: slip = regularization x impulse); uncompensated it slid
+    # the held robot 12 mm/s down 16 deg unseen. On hardware, measure it the same way
+    # (the robot held or driven on a ramp, its drift over the wheels').
     rolling_creep: float = 0.0
     # Base linear velocity aided by the accelerometer (1/s; 0: the odometry alone): the
     # velocity is integrated from the accelerometer (R f - g) and pulled towards the
