@@ -258,60 +258,6 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
         np.testing.assert_allclose(normals(band, vxs), [ramp, ramp, ramp], atol=1e-12)
 
 
-def test_a_rear_wheel_stalled_short_of_the_corner_band_gets_the_boards_normal():
-    """EstimatorConfig.corner_stall_band: the rear wheels' centres 12 mm past their
-    first touch of the ramp, outside a 5 mm corner band. Backing down and then stopped
-    with the base leaning 1 deg further back than the ramp (the front wheel lifting),
-    they are taken to be stalled in the corner and get the board's normal, and keep it
-    once moving down again; stopped without the lean, or with the stall band off, or
-    stopped after driving up, the ramp's; the front wheel the ramp's throughout."""
-    from dreamer_drake.estimator.estimator import EstimatorCore
-    from dreamer_drake.model.robot_indices import WHEEL_JOINTS
-    from dreamer_drake.model.terrain import Terrain, TerrainConfig
-    from pydrake.math import RigidTransform, RollPitchYaw
-    model = ControlModel()
-    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
-    a = math.radians(16.0)
-    plant = model.plant
-    ctx = plant.CreateDefaultContext()
-    wheels = [plant.GetJointByName(n).child_body() for n in WHEEL_JOINTS]
-    sink = EstimatorConfig().wheel_deflection
-    R = float(model.wheel_radius[1])
-    start = terrain._first_touch(R, 0.0, 1.0, sink)
-
-    def pose(extra_pitch):
-        X = RigidTransform(RollPitchYaw(0.0, -a - extra_pitch, 0.0), [0.0, 0.0, 0.0])
-        plant.SetFreeBodyPose(ctx, model.base_body, X)
-        rear_x = plant.EvalBodyPoseInWorld(ctx, wheels[1]).translation()[0]
-        plant.SetFreeBodyPose(ctx, model.base_body, RigidTransform(
-            X.rotation(), [start + 0.012 - rear_x, 0.0, 0.0]))
-        return plant.GetPositions(ctx)
-
-    ramp = np.array([-math.sin(a), 0.0, math.cos(a)])
-    board = np.array([0.0, 0.0, 1.0])
-
-    def normals(stall_band, extra_pitch, vxs):
-        core = EstimatorCore(model, EstimatorConfig(corner_band=0.005,
-                                                    corner_stall_band=stall_band),
-                             terrain=terrain)
-        q = pose(extra_pitch)
-        centres = core._WheelCentres(q)
-        leaving = np.zeros(3)
-        for vx in vxs:
-            v = np.zeros(model.nv)
-            v[model.indices.base_v[3]] = vx
-            leaving = core._Leaving(q, centres, v, leaving)
-        return core._Normals(q, None, leaving).reshape(3, 3)
-
-    lean = math.radians(1.0)
-    for vxs in ((-0.1, 0.0), (-0.1, 0.0, -0.1)):
-        np.testing.assert_allclose(normals(0.03, lean, vxs), [ramp, board, board], atol=1e-12)
-    for stall_band, pitch, vxs in ((0.03, 0.0, (-0.1, 0.0)), (0.0, lean, (-0.1, 0.0)),
-                                   (0.03, lean, (0.1, 0.0)), (0.03, lean, (-0.1,))):
-        np.testing.assert_allclose(normals(stall_band, pitch, vxs), [ramp, ramp, ramp],
-                                   atol=1e-12)
-
-
 def test_the_tilt_locates_a_base_whose_estimate_has_not_reached_the_edge(straddle_run):
     """EstimatorConfig.terrain_position_search: the simulated robot's true pose with its
     front wheel 3 cm onto the ramp (rear wheels on the board) and an estimate 6 cm

@@ -138,7 +138,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.constraints import WheelContactPoint
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, ENCODER_JOINTS, WHEEL_JOINTS, WIRE
-from dreamer_drake.model.terrain import CORNER_MIN_SPEED, corner_leaving
+from dreamer_drake.model.terrain import corner_leaving
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 
 GRAVITY = 9.81
@@ -263,17 +263,6 @@ class EstimatorConfig:
     # drift along the ramp, which the map cannot see until the wheels straddle the
     # foot (measured: 5.7 cm up the ramp after a 16 deg climb and most of the way down).
     corner_band: float = 0.0
-    # A wheel stalled in the corner with the estimate short of it (m; 0: off): a wheel
-    # coming down that stops within this past its first touch, while the base leans
-    # back over the map's plane under the wheels by more than corner_stall_tilt (rad;
-    # the rear wheels blocked, the front one lifting), is taken to be in the corner and
-    # given the board's normal, up to this far past the first touch, until it leaves.
-    # With a narrow corner_band and the estimate 5-8 mm ahead of the truth, the model
-    # kept the ramp's normal on rear wheels already at the board: the base stood, the
-    # front wheel lifted (tilt 17-17.8 deg on 16) and the person's pull built up to
-    # 60-112 N, then the base ran back at 0.7-1.3 m/s (session 18).
-    corner_stall_band: float = 0.0
-    corner_stall_tilt: float = 0.007
     # The wheels' creep (m/s per N; 0: none): a rolling contact slips along the wheel's
     # rolling direction in proportion to its traction, which the odometry (rolling
     # without slip, J_c v = 0) counts as the robot standing still. The rolling rows are
@@ -354,7 +343,7 @@ class EstimatorConfig:
                      "velocity_fusion_gate",
                      "velocity_fusion_max_slip", "velocity_fusion_tilt_gate", "corner_band",
                      "terrain_position_search", "terrain_position_search_gate",
-                     "rolling_creep", "corner_stall_band", "corner_stall_tilt"):
+                     "rolling_creep"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
@@ -923,34 +912,18 @@ class EstimatorCore:
 
     def _Leaving(self, q, centres, v, was_leaving) -> np.ndarray:
         """Per wheel, 1 where it is leaving the ramp at its foot (terrain.corner_leaving
-        from its centre's x velocity, the base's twist at the centre), 2 where it is
-        taken to be stalled in the corner (corner_stall_band), else 0."""
-        cfg = self.config
+        from its centre's x velocity, the base's twist at the centre), else 0."""
         omega, v_base = v[self._J_ang], v[self._J_lin]
+        band = self.config.corner_band
         in_band = getattr(self.terrain, "in_corner_band", None)
         out = np.zeros(3)
-        if in_band is None:
-            return out
-        leaning_back = False
-        if cfg.corner_stall_band > 0 and self._map_heights:
-            z = quat_to_matrix(q[self._quat])[:, 2]
-            # Leaning further down the ramp (towards -x, the way off it) than the plane.
-            leaning_back = (z - self._MapPlaneNormal(centres[:, :2]))[0] < -cfg.corner_stall_tilt
         for i, (c, was) in enumerate(zip(centres, was_leaving)):
-            def within(band):
-                return band > 0 and in_band(c[0], c[1], self._wheel_points[i].radius, band,
-                                            sink=cfg.wheel_deflection)
-            in_stall_band = within(cfg.corner_stall_band)
-            stalled = bool(was > 1.5)
-            # The last answer holds only inside the band (corner_leaving), or inside
-            # the stall band while stalled there or leaning back.
-            held = bool(was > 0.5) and (within(cfg.corner_band) or (
-                in_stall_band and (stalled or leaning_back)))
+            # The last answer holds only inside the band (corner_leaving).
+            held = bool(was > 0.5) and in_band is not None and in_band(
+                c[0], c[1], self._wheel_points[i].radius, band,
+                sink=self.config.wheel_deflection)
             travel = float(v_base[0] + _cross(omega, c - q[self._pos])[0])
-            if not corner_leaving(held, travel):
-                continue
-            stopped = abs(travel) <= CORNER_MIN_SPEED
-            out[i] = 2.0 if in_stall_band and (stalled or (leaning_back and stopped)) else 1.0
+            out[i] = 1.0 if corner_leaving(held, travel) else 0.0
         return out
 
     def _Normals(self, q, centres=None, leaving=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -961,11 +934,10 @@ class EstimatorCore:
             return np.tile(quat_to_matrix(q[self._quat])[:, 2], 3)
         if centres is None:
             centres = self._WheelCentres(q)
+        band = self.config.corner_band
         out = []
         wheel_normal = getattr(self.terrain, "wheel_normal", None)
         for i, p in enumerate(centres):
-            band = (self.config.corner_stall_band if leaving[i] > 1.5
-                    else self.config.corner_band)
             # A map that knows wheels (model.terrain.Terrain) gives the surface the
             # wheel rolls on; else the normal under its centre.
             # The wheel sits wheel_deflection lower on the board than a rigid one, so
