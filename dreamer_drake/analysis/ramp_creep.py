@@ -23,9 +23,10 @@ velocity, which is zero for rolling) over its traction (measured torque over rad
 averaged over the window: k = -slip R / tau. Measured (session 18, this 2-core machine,
 Drake 1.51.1): held still, 1.0e-4 m/s per N on each loaded wheel at 1 ms, on 7 and 16
 deg, 0.50e-4 at 0.5 ms; driven along the 16 deg ramp (--speed) it is lower and depends
-on the direction: 0.80 / 0.98e-4 up at 0.1 / 0.2 m/s, 0.68 / 0.72e-4 down. The
-scenarios take 0.8e-4, the mean of the four driven figures: a linear slip law is this
-creep's first approximation, within about 25 % while driving.
+on the direction: 0.80 / 0.98e-4 up at 0.1 / 0.2 m/s, 0.68 / 0.72e-4 down. A linear
+slip law is this creep's first approximation, within about 25 % while driving; the
+session-18 runs of the 16 deg climb took 0.8e-4, the mean of the four driven figures
+(README.md; no scenario file sets it yet).
 
     python -m dreamer_drake.analysis.ramp_creep [--slope DEG] [--time-step S]
         [--speed M/S ...] [--duration S]
