@@ -214,10 +214,13 @@ def test_odometry_2m_drive_with_turns():
 
 
 def random_state(model, rng):
+    """A random pose and velocity, the thorax's speed the hip's (the wire)."""
     q = model.DefaultPositions(
         RigidTransform(RollPitchYaw(rng.uniform(-0.3, 0.3, 3)), rng.uniform(-1, 1, 3)),
         joints={n: rng.uniform(-0.3, 0.3) for n in ENCODER_JOINTS if n != "thorax_pitch"})
     v = rng.uniform(-1.0, 1.0, model.nv)
+    hip, thorax = (model.indices.joints[j].v for j in WIRE)
+    v[thorax] = v[hip]
     return q, v
 
 
@@ -259,8 +262,6 @@ def test_odometry_twist_solves_the_constraints(model, source):
     for _ in range(5):
         q, v = random_state(model, rng)
         n = tilted_normals(rng)
-        hip, thorax = (model.indices.joints[j].v for j in WIRE)
-        v[thorax] = v[hip]
         model.SetState(q, v, ctx)
         J = cs.Calc(ctx, n).J
         joints = np.setdiff1d(np.arange(model.nv), bv)
@@ -289,8 +290,6 @@ def test_odometry_with_the_wheels_creep_solves_for_the_slip(model):
     for trial in range(4):
         q, v = random_state(model, rng)
         n = tilted_normals(rng)
-        hip, thorax = (model.indices.joints[j].v for j in WIRE)
-        v[thorax] = v[hip]
         tau = rng.uniform(-20.0, 20.0, len(ACTUATED_JOINTS))
         if trial == 3:
             tau[motors[1]] = np.nan
