@@ -306,3 +306,47 @@ def test_bad_negative_tilt_amplitude_is_a_clear_error(value):
     config.tilt.negative_amplitude_deg = value
     with pytest.raises(ValueError, match=r"tilt\.negative_amplitude_deg: .*out of range"):
         config.Validate()
+
+
+def test_a_sunk_wheel_coming_down_meets_the_board_further_up():
+    """Coming down, a plain disk sunk `sink` into the ramp (its centre R - sink from the
+    ramp's surface) meets the board where its centre is R from the board's surface
+    (the closest of the board's surface points from the terrain heights, sampled):
+    the corner band of a leaving wheel is measured from there, sink (1 + cos a) / sin
+    a up the ramp from the climbing first touch, and the two coincide for a rigid
+    disk."""
+    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
+    a, R, sink, band = math.radians(16.0), WHEEL_RADIUS, 0.0012, 0.005
+    foot = terrain.ramp_foot_x
+    board_x = np.linspace(foot - 0.2, foot, 20001)
+    board = np.column_stack([board_x, [terrain.height(x) for x in board_x]])
+    assert np.all(board[:, 1] == 0.0)
+    ramp_point = np.array([foot + 0.1, terrain.height(foot + 0.1)])
+    n = np.array([-math.sin(a), math.cos(a)])
+
+    def centre(x):  # on the line R - sink above the ramp's surface, over x
+        z = ramp_point[1] + (R - sink - (x - ramp_point[0]) * n[0]) / n[1]
+        return np.array([x, z])
+
+    def gap(x):  # distance from that centre to the board's surface, minus R
+        return float(np.min(np.hypot(*(board - centre(x)).T))) - R
+
+    xs = np.linspace(foot - 0.03, foot, 30001)
+    meets = next(x for x in xs[::-1] if gap(x) <= 0.0)  # coming down: from above
+    first = terrain._first_touch(R, 0.0, 1.0, sink)
+    assert meets - first == pytest.approx(sink * (1 + math.cos(a)) / math.sin(a), abs=2e-5)
+    assert terrain._leaving_touch(R, 0.0, 1.0, sink) == pytest.approx(meets, abs=2e-5)
+    assert terrain._leaving_touch(R, 0.0, 1.0) == pytest.approx(terrain._first_touch(R, 0.0, 1.0))
+
+    def normal(x, leaving, b=band):
+        return terrain.wheel_normal(x, 0.0, R, leaving=leaving, corner_band=b, sink=sink)
+
+    # Leaving: the board's within the band above where it meets the board, the ramp's
+    # beyond; not leaving, or the band off: the ramp's from the first touch.
+    assert normal(meets + band - 1e-4, True)[0] == 0.0
+    assert normal(meets + band + 1e-4, True)[0] < 0.0
+    assert normal(meets - 1e-4, False)[0] < 0.0
+    assert normal(meets - 1e-4, True, b=0.0)[0] < 0.0
+    assert terrain.in_corner_band(meets + band - 1e-4, 0.0, R, band, sink=sink)
+    assert not terrain.in_corner_band(meets + band + 1e-4, 0.0, R, band, sink=sink)
+    assert not terrain.in_corner_band(meets, 0.0, R, 0.0, sink=sink)

@@ -255,8 +255,10 @@ class EstimatorConfig:
     # rear wheels were already on the board (session 17).
     terrain_position_search: float = 0.0
     terrain_position_search_gate: float = 0.02
-    # At the ramp's foot, a wheel coming down within this (m) past its first touch of
-    # the ramp is given the board's normal, and keeps it while it stands in the band
+    # At the ramp's foot, a wheel coming down within this (m) of where it meets the
+    # board (8.5 mm up the ramp from where a climbing one meets the ramp, for the 1.2 mm
+    # wheel_deflection at 16 deg) is given the board's normal, and keeps it while it
+    # stands in the band
     # (Terrain.wheel_normal's corner_band, terrain.corner_leaving; 0: off, the ramp's
     # from the first touch whichever way the wheel moves). Wider than the first
     # touch's distance from the foot (18 mm at 16 deg) it also covers the estimate's

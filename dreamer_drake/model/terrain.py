@@ -171,8 +171,8 @@ class Terrain:
 
         A wheel `leaving` the ramp (coming down: the caller decides, e.g. the
         estimator from the wheel's velocity, corner_leaving()) within corner_band (m)
-        past that first touch is taken to roll on the board: in the corner it touches
-        both, and its way on is along the board. With
+        of where it meets the board (_leaving_touch) is taken to roll on the board: in
+        the corner it touches both, and its way on is along the board. With
         the ramp's normal there a controller plans it to roll on down the ramp, into
         the board, and forbids the board's way out (the constraint is bilateral): the
         16 deg climbs' rear wheels stopped 4 mm past the first touch on the way down
@@ -185,26 +185,35 @@ class Terrain:
         at 16 deg). Without it a climbing rear wheel of the simulated robot, already
         wedged in the corner (touching the board with 123-168 N and the ramp), was
         still given the board's normal: the model planned it on along the board into
-        the ramp and the base stalled there (session 15)."""
+        the ramp and the base stalled there (session 15). Coming down, the sink works
+        the other way: the wheel sits sink into the ramp and meets the board
+        sink (1 + cos a) / sin a further up than a climbing one meets the ramp (8.5 mm
+        for 1.2 mm at 16 deg), so the band is measured from there (_leaving_touch).
+        From the climbing first touch instead, a 5 mm band gave the board's normal
+        3.5 mm after the rear wheels met the board: they stalled in the corner on
+        every way down, and in 3 of 8 runs the base tilted back and fell (session
+        19)."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
             start = self._first_touch(radius, lead, rolling_x, sink)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
             if start <= x <= x_top:
-                if leaving and x < start + corner_band:
+                if (leaving and corner_band > 0 and
+                        x < self._leaving_touch(radius, lead, rolling_x, sink) + corner_band):
                     return np.array([0.0, 0.0, 1.0])  # the board's
                 return np.array([-math.sin(a), 0.0, math.cos(a)])
         return self.normal(x, y)
 
     def in_corner_band(self, x: float, y: float, radius: float, corner_band: float,
                        lead: float = 0.0, rolling_x: float = 1.0, sink: float = 0.0) -> bool:
-        """Whether a wheel centred over (x, y) is within corner_band past its first
-        touch of the ramp (wheel_normal's arguments)."""
+        """Whether a wheel centred over (x, y) is in the corner band: past its first
+        touch of the ramp and within corner_band of where, coming down, it meets the
+        board (wheel_normal's arguments)."""
         a = self.ramp_angle()
-        if a <= 0 or abs(y) > 0.5 * self.config.ramp_width:
+        if a <= 0 or abs(y) > 0.5 * self.config.ramp_width or corner_band <= 0:
             return False
         start = self._first_touch(radius, lead, rolling_x, sink)
-        return start <= x < start + corner_band
+        return start <= x < self._leaving_touch(radius, lead, rolling_x, sink) + corner_band
 
     def _first_touch(self, radius, lead, rolling_x, sink=0.0) -> float:
         """x of a wheel centre where it first touches the ramp (wheel_normal), the
@@ -213,6 +222,15 @@ class Terrain:
         reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
         return self.ramp_foot_x + ((radius + lead - sink) * math.cos(a) - radius
                                    - lead * reach) / math.sin(a)
+
+    def _leaving_touch(self, radius, lead, rolling_x, sink=0.0) -> float:
+        """x of a wheel centre coming down the ramp where it meets the board: the
+        centre radius + lead |.| - sink from the ramp's plane (sunk into it), radius +
+        lead above the board. For sink 0 the same point as _first_touch."""
+        a = self.ramp_angle()
+        reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
+        return self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
+                                   - lead * reach + sink) / math.sin(a)
 
     def distance_along_ramp(self, x: float) -> float:
         """Distance travelled up the ramp's surface for a point at ground-plane x."""
