@@ -25,6 +25,9 @@
 # person's estimated force) and a corner band that covers the estimate's drift along
 # the ramp: no fall in 6 of 8 full runs (sensor seeds 0-3, both Pythons), three climbs
 # up and back down across the foot; two fell (26.9 s, 43.2 s; README.md).
+# Session 19: the estimator counts the wheels' creep and the corner band (below) is 5
+# mm, for climbing wheels too: no fall in 7 of 8 full runs; one fell at 44.0 s on the
+# third climb, after the front wheel lifted on the second way down (README.md).
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
@@ -100,16 +103,20 @@ skill_parameters:
   kinesthetic_steep.base_follow_hand.xy_compensation: 1.0
   kinesthetic_steep.base_follow_hand.yaw_compensation: 1.0
   kinesthetic_steep.base_follow_hand.max_velocity: 0.35
-# At the ramp's foot a wheel coming down is given the board's normal from its first
-# touch of the ramp up to corner_band past it (session 14; estimator.corner_band):
-# with the ramp's there, the model planned the rear wheels on down the ramp into the
-# board and forbade their way out along it. Session 16: 8 cm, not 15 mm: the estimate
-# drifts along the ramp (5.7 cm up it when the rear wheels reached the foot on the
-# first way down), and with 15 mm every way down stopped dead with the rear wheels in
-# the corner, the person pulling 85-170 N and the base tilting back to 18 deg; with 8
-# cm the base crosses at 0.08-0.3 m/s, the person pulling under 6 N.
+# At the ramp's foot a wheel coming down is given the board's normal within
+# corner_band of where it meets the board, and a wheel climbing the ramp's within
+# corner_band before its first touch (session 19; estimator.corner_band): with the
+# surface it leaves, the model plans it on into the other one and forbids its way on,
+# and the wheel stalls in the corner. Session 16: 8 cm, which covered the estimate's
+# drift along the ramp (5.7 cm up it when the rear wheels reached the foot on the first
+# way down). Session 19: the drift is the wheels' creep, which the estimator now counts
+# (rolling_creep: the simulated plant's, analysis.ramp_creep, driven on 16 deg: 0.68-
+# 0.98e-4 m/s per N), so the estimate is within a few mm at the wheels and the band is
+# 5 mm, measured from where a wheel coming down meets the board (8.5 mm further up the
+# ramp than before, for the wheels' 1.2 mm sink). README.md has the runs.
 estimator:
-  corner_band: 0.08
+  corner_band: 0.005
+  rolling_creep: 0.8e-4
 # The motors' limits, the wheels' least load (50 N) and a friction cone under the
 # terrain's (0.6 of 0.8) and the joint limits, as inequalities of the lexicographic QP
 # (session 12; controller/inequality_qp.py).

@@ -219,7 +219,8 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
     down (base velocity -0.1 m/s along x) they are leaving it and get the board's
     normal, the front wheel (well up the ramp) the ramp's; come to rest there they keep
     the board's; driving up, or standing after a climb, all three the ramp's; with the
-    band off (the default) the ramp's whichever way."""
+    band off (the default) the ramp's whichever way. And the other way: short of their
+    first touch, climbing, the ramp's."""
     from dreamer_drake.estimator.estimator import EstimatorCore
     from dreamer_drake.model.robot_indices import WHEEL_JOINTS
     from dreamer_drake.model.terrain import Terrain, TerrainConfig
@@ -248,7 +249,7 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
         for vx in vxs:
             v = np.zeros(model.nv)
             v[model.indices.base_v[3]] = vx
-            leaving = core._Leaving(q, centres, v, leaving)
+            leaving = core._CornerMotion(q, centres, v, leaving)
         return core._Normals(q, None, leaving).reshape(3, 3)
 
     for vxs in ((-0.1,), (-0.1, 0.0)):
@@ -256,6 +257,19 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
     for band, vxs in ((0.015, (0.0,)), (0.015, (0.1,)), (0.015, (0.1, 0.0)),
                       (0.015, (-0.1, 0.1)), (0.0, (-0.1,))):
         np.testing.assert_allclose(normals(band, vxs), [ramp, ramp, ramp], atol=1e-12)
+    # The rear wheels 3 mm short of their first touch (the map's, with the wheels'
+    # sink), the base level (the front wheel's centre over the ramp): climbing they
+    # are arriving and get the ramp's normal, and keep it stopped there; standing, or
+    # backing away, or with the band off, the board's.
+    plant.SetFreeBodyPose(ctx, model.base_body, RigidTransform())
+    rear_x = plant.EvalBodyPoseInWorld(ctx, wheels[1]).translation()[0]
+    first = terrain._first_touch(0.101, 0.0, 1.0, EstimatorConfig().wheel_deflection)
+    plant.SetFreeBodyPose(ctx, model.base_body, RigidTransform([first - 0.003 - rear_x, 0, 0]))
+    q = plant.GetPositions(ctx)
+    for vxs in ((0.1,), (0.1, 0.0)):
+        np.testing.assert_allclose(normals(0.015, vxs), [ramp, ramp, ramp], atol=1e-12)
+    for band, vxs in ((0.015, (0.0,)), (0.015, (-0.1,)), (0.015, (0.1, -0.1)), (0.0, (0.1,))):
+        np.testing.assert_allclose(normals(band, vxs), [ramp, board, board], atol=1e-12)
 
 
 def test_the_tilt_locates_a_base_whose_estimate_has_not_reached_the_edge(straddle_run):

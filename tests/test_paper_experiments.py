@@ -76,7 +76,8 @@ def test_slope_16deg_one_climb_up_and_back_down_across_the_foot():
     run fell before session 16: the rear wheels stopped dead in the corner, the person
     pulled up to 170 N and the base tilted back to 18 deg. So: the person's pull stays
     under 40 N while the base is over the foot (measured, session 16, with the 8 cm
-    corner band: under 6 N in the full runs)."""
+    corner band: under 6 N in the full runs; session 19, the creep counted and a 5 mm
+    band: 18.1 N here)."""
     import numpy as np
     from dreamer_drake.scenario.metrics_probe import SIGNALS
     s = scenario("slope_16deg", [

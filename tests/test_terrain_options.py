@@ -9,7 +9,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer, SimulatedPlantConfig
-from dreamer_drake.model.terrain import Terrain, TerrainConfig, corner_leaving
+from dreamer_drake.model.terrain import (ARRIVING, LEAVING, NEITHER, Terrain, TerrainConfig,
+                                         corner_motion)
 
 WHEEL_RADIUS = 0.101
 
@@ -207,8 +208,8 @@ def test_a_wheel_coming_down_leaves_the_ramp_within_the_corner_band():
     the first touch it gets the board's (its way on); beyond the band, or with the band
     off, the ramp's. The band is within a few mm of the board: a plain disk's centre
     there is band tan(a) above where it touches the board (from the terrain heights).
-    Leaving or not (corner_leaving): down faster than 1 cm/s it is, up faster it is not,
-    in between the last answer holds."""
+    Which way (corner_motion): down faster than 1 cm/s leaving, up faster arriving, in
+    between the last answer holds."""
     terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
     a, R, band = math.radians(16.0), WHEEL_RADIUS, 0.015
     start = terrain.ramp_foot_x - R * math.tan(a / 2)  # a plain disk's first touch
@@ -226,16 +227,19 @@ def test_a_wheel_coming_down_leaves_the_ramp_within_the_corner_band():
     np.testing.assert_allclose(n(start - 1e-4, False), board)
     assert terrain.in_corner_band(inside, 0.0, R, band)
     assert not terrain.in_corner_band(start + 1.2 * band, 0.0, R, band)
-    assert not terrain.in_corner_band(start - 1e-4, 0.0, R, band)
+    assert terrain.in_corner_band(start - 1e-4, 0.0, R, band)  # the climbing side
+    assert not terrain.in_corner_band(start - 1.2 * band, 0.0, R, band)
     # The disk centred at `inside` on the ramp: its height above the board's surface
     # minus R (its clearance), from the ramp's height under its contact point.
     x_contact = inside + R * math.sin(a)
     clearance = terrain.height(x_contact) + R * math.cos(a) - R
     assert clearance == pytest.approx(0.6 * band * math.tan(a), abs=2e-4)
     assert clearance < 0.005
-    assert corner_leaving(False, -0.05) and corner_leaving(True, 0.0)
-    assert corner_leaving(True, -0.005) and not corner_leaving(False, -0.005)
-    assert not corner_leaving(True, 0.05) and not corner_leaving(False, 0.0)
+    assert corner_motion(NEITHER, -0.05) == LEAVING and corner_motion(LEAVING, 0.0) == LEAVING
+    assert corner_motion(LEAVING, -0.005) == LEAVING
+    assert corner_motion(NEITHER, -0.005) == NEITHER
+    assert corner_motion(LEAVING, 0.05) == ARRIVING and corner_motion(NEITHER, 0.0) == NEITHER
+    assert corner_motion(ARRIVING, 0.005) == ARRIVING
     # A band wider than the first touch's distance to the foot (it covers the
     # estimate's drift along the ramp): leaving, a wheel centred over the ramp within
     # it gets the board's normal too, not the one under its centre.
@@ -274,7 +278,7 @@ def test_a_sunk_wheel_touches_the_ramp_earlier():
     assert gap(first + 1e-4) < 0.0 < gap(first - 1e-4)
     assert not ramp_normal(first - 1e-4)
     assert terrain.in_corner_band(first + 0.005, 0.0, R, 0.015, sink=sink)
-    assert not terrain.in_corner_band(first - 1e-4, 0.0, R, 0.015, sink=sink)
+    assert not terrain.in_corner_band(first - 0.0151, 0.0, R, 0.015, sink=sink)
     assert not ramp_normal(first + 0.005, leaving=True, corner_band=0.015)
 
 
@@ -350,3 +354,30 @@ def test_a_sunk_wheel_coming_down_meets_the_board_further_up():
     assert terrain.in_corner_band(meets + band - 1e-4, 0.0, R, band, sink=sink)
     assert not terrain.in_corner_band(meets + band + 1e-4, 0.0, R, band, sink=sink)
     assert not terrain.in_corner_band(meets, 0.0, R, 0.0, sink=sink)
+
+
+def test_a_wheel_climbing_gets_the_ramps_normal_within_the_band_before_its_first_touch():
+    """Arriving (climbing), a wheel within corner_band before its first touch of the
+    ramp gets the ramp's normal (its way on), beyond the band, or neither arriving nor
+    leaving, or with the band off, the board's. Where that is: a plain disk centred
+    there on the board is within band tan(a) of the ramp's surface (its distance to
+    the closest of the ramp's surface points, from the terrain heights, minus R)."""
+    terrain = Terrain(TerrainConfig(kind="slope", slope_deg=16.0))
+    a, R, sink, band = math.radians(16.0), WHEEL_RADIUS, 0.0012, 0.005
+    foot = terrain.ramp_foot_x
+    first = terrain._first_touch(R, 0.0, 1.0, sink)
+
+    def normal(x, arriving, b=band):
+        return terrain.wheel_normal(x, 0.0, R, arriving=arriving, corner_band=b, sink=sink)
+
+    inside = first - 0.6 * band
+    assert normal(inside, True)[0] < 0.0
+    for n in (normal(inside, False), normal(first - 1.2 * band, True), normal(inside, True, 0.0)):
+        np.testing.assert_allclose(n, [0.0, 0.0, 1.0])
+    assert normal(first + 1e-4, False)[0] < 0.0
+    assert terrain.in_corner_band(inside, 0.0, R, band, sink=sink)
+    assert not terrain.in_corner_band(first - 1.2 * band, 0.0, R, band, sink=sink)
+    surface_x = np.linspace(foot, foot + 0.3, 30001)
+    surface = np.column_stack([surface_x, [terrain.height(x) for x in surface_x]])
+    gap = float(np.min(np.hypot(*(surface - [inside, R - sink]).T))) - R
+    assert 0.0 < gap < 0.6 * band * math.tan(a) + 2e-5

@@ -138,7 +138,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.constraints import WheelContactPoint
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, ENCODER_JOINTS, WHEEL_JOINTS, WIRE
-from dreamer_drake.model.terrain import corner_leaving
+from dreamer_drake.model.terrain import ARRIVING, LEAVING, NEITHER, corner_motion
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 
 GRAVITY = 9.81
@@ -257,13 +257,15 @@ class EstimatorConfig:
     terrain_position_search_gate: float = 0.02
     # At the ramp's foot, a wheel coming down within this (m) of where it meets the
     # board (8.5 mm up the ramp from where a climbing one meets the ramp, for the 1.2 mm
-    # wheel_deflection at 16 deg) is given the board's normal, and keeps it while it
-    # stands in the band
-    # (Terrain.wheel_normal's corner_band, terrain.corner_leaving; 0: off, the ramp's
-    # from the first touch whichever way the wheel moves). Wider than the first
-    # touch's distance from the foot (18 mm at 16 deg) it also covers the estimate's
-    # drift along the ramp, which the map cannot see until the wheels straddle the
-    # foot (measured: 5.7 cm up the ramp after a 16 deg climb and most of the way down).
+    # wheel_deflection at 16 deg) is given the board's normal, and a wheel climbing
+    # within this before its first touch of the ramp the ramp's; each keeps it while
+    # it stands in the band (Terrain.wheel_normal's corner_band, terrain.corner_motion;
+    # 0: off, the ramp's from the first touch whichever way the wheel moves). It
+    # covers the estimate's error at the wheels: a few mm with rolling_creep (session
+    # 19). Wider than the first touch's distance from the foot (18 mm at 16 deg) it
+    # also covers the estimate's drift along the ramp without it, which the map
+    # cannot see until the wheels straddle the foot (measured: 5.7 cm up the ramp
+    # after a 16 deg climb and most of the way down).
     corner_band: float = 0.0
     # The wheels' creep (m/s per N; 0: none): a rolling contact slips along the wheel's
     # rolling direction in proportion to its traction, which the odometry (rolling
@@ -389,7 +391,7 @@ class _Layout:
                  ("enc_v", n_enc), ("enc_since", n_enc),
                  ("imu_last", 6), ("imu_repeat", 1), ("init_count", 1), ("init_acc", 3),
                  ("init_gyro", 3), ("started", 1), ("initialized", 1),
-                 ("leaving", 3)]
+                 ("corner_motion", 3)]
         start = 0
         for name, n in sizes:
             setattr(self, name, slice(start, start + n))
@@ -742,8 +744,8 @@ class EstimatorCore:
         if self.config.corner_band > 0 and self.terrain is not None:
             if centres is None:
                 centres = self._WheelCentres(q)
-            s[L.leaving] = self._Leaving(q, centres, v, s[L.leaving])
-        s[L.normals] = self._Normals(q, centres, s[L.leaving])
+            s[L.corner_motion] = self._CornerMotion(q, centres, v, s[L.corner_motion])
+        s[L.normals] = self._Normals(q, centres, s[L.corner_motion])
         return s
 
     def _FusedVelocity(self, s, v_odometry, R, acc):
@@ -912,26 +914,28 @@ class EstimatorCore:
         x /= np.linalg.norm(x)
         return np.column_stack([x, _cross(n, x), n])
 
-    def _Leaving(self, q, centres, v, was_leaving) -> np.ndarray:
-        """Per wheel, 1 where it is leaving the ramp at its foot (terrain.corner_leaving
-        from its centre's x velocity, the base's twist at the centre), else 0."""
+    def _CornerMotion(self, q, centres, v, was) -> np.ndarray:
+        """Per wheel, which way it crosses the ramp's foot (terrain.corner_motion from
+        its centre's x velocity, the base's twist at the centre): LEAVING, ARRIVING or
+        NEITHER."""
         omega, v_base = v[self._J_ang], v[self._J_lin]
         band = self.config.corner_band
         in_band = getattr(self.terrain, "in_corner_band", None)
         out = np.zeros(3)
-        for i, (c, was) in enumerate(zip(centres, was_leaving)):
-            # The last answer holds only inside the band (corner_leaving).
-            held = bool(was > 0.5) and in_band is not None and in_band(
+        for i, (c, w) in enumerate(zip(centres, was)):
+            # The last answer holds only inside the band (corner_motion).
+            inside = in_band is not None and in_band(
                 c[0], c[1], self._wheel_points[i].radius, band,
                 sink=self.config.wheel_deflection)
+            held = int(round(w)) if inside else NEITHER
             travel = float(v_base[0] + _cross(omega, c - q[self._pos])[0])
-            out[i] = 1.0 if corner_leaving(held, travel) else 0.0
+            out[i] = corner_motion(held, travel)
         return out
 
-    def _Normals(self, q, centres=None, leaving=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def _Normals(self, q, centres=None, motion=(0.0, 0.0, 0.0)) -> np.ndarray:
         """Per-wheel terrain normals at positions q (centres: the wheel centres at q, if
-        already computed; leaving: per wheel, 1 where it leaves the ramp at its foot,
-        _Leaving, which EstimatorConfig.corner_band turns on)."""
+        already computed; motion: per wheel, which way it crosses the ramp's foot,
+        _CornerMotion, which EstimatorConfig.corner_band turns on)."""
         if self.terrain is None:
             return np.tile(quat_to_matrix(q[self._quat])[:, 2], 3)
         if centres is None:
@@ -945,8 +949,9 @@ class EstimatorCore:
             # The wheel sits wheel_deflection lower on the board than a rigid one, so
             # it touches the ramp at the foot that much earlier (Terrain.wheel_normal).
             n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius,
-                                        leaving=bool(leaving[i] > 0.5), corner_band=band,
-                                        sink=self.config.wheel_deflection)
+                                        leaving=int(round(motion[i])) == LEAVING,
+                                        arriving=int(round(motion[i])) == ARRIVING,
+                                        corner_band=band, sink=self.config.wheel_deflection)
                            if wheel_normal is not None else self.terrain.normal(p[0], p[1]),
                            float)
             out.append(n / np.linalg.norm(n))

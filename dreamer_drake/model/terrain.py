@@ -99,24 +99,28 @@ TERRAIN_DISSIPATION = 50.0
 
 
 # Speed (m/s) of a wheel centre along x that says which way it goes at the ramp's
-# foot (corner_leaving).
+# foot (corner_motion).
 CORNER_MIN_SPEED = 0.01
 
+# Which way a wheel crosses the ramp's foot (corner_motion; Terrain.wheel_normal's
+# `leaving` and `arriving`).
+LEAVING, ARRIVING, NEITHER = 1, -1, 0
 
-def corner_leaving(was_leaving: bool, travel_x: float) -> bool:
-    """Whether a wheel at the ramp's foot is leaving the ramp (Terrain.wheel_normal's
-    `leaving`), from its centre's x velocity and the last answer: moving down faster
-    than CORNER_MIN_SPEED it is, moving up faster it is not, in between it keeps the
-    last answer (a wheel that came down and stopped in the corner still goes on along
-    the board; one that climbed into it and stopped, up the ramp). The caller keeps
-    the last answer only while the wheel is in the corner band (Terrain.in_corner_band)
-    and starts from False elsewhere, so that a wheel creeping into the band from the
-    board is not leaving."""
+
+def corner_motion(was: int, travel_x: float) -> int:
+    """Which way a wheel at the ramp's foot crosses it: LEAVING the ramp (coming down)
+    or ARRIVING on it (climbing), from its centre's x velocity and the last answer:
+    moving down faster than CORNER_MIN_SPEED it is leaving, moving up faster arriving,
+    in between it keeps the last answer (a wheel that came down and stopped in the
+    corner still goes on along the board; one that climbed into it and stopped, up
+    the ramp). The caller keeps the last answer only while the wheel is in the corner
+    band (Terrain.in_corner_band) and starts from NEITHER elsewhere, so that a wheel
+    creeping into the band is neither."""
     if travel_x < -CORNER_MIN_SPEED:
-        return True
+        return LEAVING
     if travel_x > CORNER_MIN_SPEED:
-        return False
-    return was_leaving
+        return ARRIVING
+    return was
 
 
 class Terrain:
@@ -149,7 +153,8 @@ class Terrain:
 
     def wheel_normal(self, x: float, y: float, radius: float, lead: float = 0.0,
                      rolling_x: float = 1.0, leaving: bool = False,
-                     corner_band: float = 0.0, sink: float = 0.0) -> np.ndarray:
+                     corner_band: float = 0.0, sink: float = 0.0,
+                     arriving: bool = False) -> np.ndarray:
         """The normal of the surface a wheel centred over (x, y) rolls on. Its contact
         surface: spheres of `radius` whose centres lie on a circle of radius `lead`
         about the wheel's centre, in the wheel's plane (the simulated rollers: 0.09 m
@@ -170,7 +175,7 @@ class Terrain:
         taken as a sphere `lead` ahead at height `radius`: ~1 cm early.
 
         A wheel `leaving` the ramp (coming down: the caller decides, e.g. the
-        estimator from the wheel's velocity, corner_leaving()) within corner_band (m)
+        estimator from the wheel's velocity, corner_motion()) within corner_band (m)
         of where it meets the board (_leaving_touch) is taken to roll on the board: in
         the corner it touches both, and its way on is along the board. With
         the ramp's normal there a controller plans it to roll on down the ramp, into
@@ -192,11 +197,21 @@ class Terrain:
         From the climbing first touch instead, a 5 mm band gave the board's normal
         3.5 mm after the rear wheels met the board: they stalled in the corner on
         every way down, and in 3 of 8 runs the base tilted back and fell (session
-        19)."""
+        19).
+
+        A wheel `arriving` (climbing) within corner_band before its first touch is
+        taken to roll on the ramp, for the same reason the other way: with the board's
+        normal in the corner a controller plans it on along the board into the ramp.
+        The band covers the caller's position error: on a 16 deg climb a rear wheel,
+        4.4 mm behind its estimate's yaw error, stood wedged in the corner for 2 s with
+        its estimate 2.4 mm short of the first touch, the person pulling 65 N
+        (session 19)."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
             start = self._first_touch(radius, lead, rolling_x, sink)
             x_top = self.ramp_foot_x + self.config.ramp_length * math.cos(a)
+            if arriving and corner_band > 0 and start - corner_band <= x < start:
+                return np.array([-math.sin(a), 0.0, math.cos(a)])  # the ramp's
             if start <= x <= x_top:
                 if (leaving and corner_band > 0 and
                         x < self._leaving_touch(radius, lead, rolling_x, sink) + corner_band):
@@ -206,14 +221,15 @@ class Terrain:
 
     def in_corner_band(self, x: float, y: float, radius: float, corner_band: float,
                        lead: float = 0.0, rolling_x: float = 1.0, sink: float = 0.0) -> bool:
-        """Whether a wheel centred over (x, y) is in the corner band: past its first
-        touch of the ramp and within corner_band of where, coming down, it meets the
-        board (wheel_normal's arguments)."""
+        """Whether a wheel centred over (x, y) is in the corner band: from corner_band
+        before its first touch of the ramp to corner_band past where, coming down, it
+        meets the board (wheel_normal's arguments)."""
         a = self.ramp_angle()
         if a <= 0 or abs(y) > 0.5 * self.config.ramp_width or corner_band <= 0:
             return False
         start = self._first_touch(radius, lead, rolling_x, sink)
-        return start <= x < self._leaving_touch(radius, lead, rolling_x, sink) + corner_band
+        return (start - corner_band <= x <
+                self._leaving_touch(radius, lead, rolling_x, sink) + corner_band)
 
     def _first_touch(self, radius, lead, rolling_x, sink=0.0) -> float:
         """x of a wheel centre where it first touches the ramp (wheel_normal), the
