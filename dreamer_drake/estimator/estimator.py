@@ -944,13 +944,14 @@ class EstimatorCore:
         out = []
         wheel_normal = getattr(self.terrain, "wheel_normal", None)
         for i, p in enumerate(centres):
+            crossing = int(round(motion[i]))
             # A map that knows wheels (model.terrain.Terrain) gives the surface the
             # wheel rolls on; else the normal under its centre.
             # The wheel sits wheel_deflection lower on the board than a rigid one, so
             # it touches the ramp at the foot that much earlier (Terrain.wheel_normal).
             n = np.asarray(wheel_normal(p[0], p[1], self._wheel_points[i].radius,
-                                        leaving=int(round(motion[i])) == LEAVING,
-                                        arriving=int(round(motion[i])) == ARRIVING,
+                                        leaving=crossing == LEAVING,
+                                        arriving=crossing == ARRIVING,
                                         corner_band=band, sink=self.config.wheel_deflection)
                            if wheel_normal is not None else self.terrain.normal(p[0], p[1]),
                            float)

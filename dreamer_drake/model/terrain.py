@@ -242,11 +242,8 @@ class Terrain:
     def _leaving_touch(self, radius, lead, rolling_x, sink=0.0) -> float:
         """x of a wheel centre coming down the ramp where it meets the board: the
         centre radius + lead |.| - sink from the ramp's plane (sunk into it), radius +
-        lead above the board. For sink 0 the same point as _first_touch."""
-        a = self.ramp_angle()
-        reach = math.hypot(math.sin(a) * rolling_x, math.cos(a))
-        return self.ramp_foot_x + ((radius + lead) * math.cos(a) - radius
-                                   - lead * reach + sink) / math.sin(a)
+        lead above the board; the rigid wheel's first touch moved sink / sin a up."""
+        return self._first_touch(radius, lead, rolling_x) + sink / math.sin(self.ramp_angle())
 
     def distance_along_ramp(self, x: float) -> float:
         """Distance travelled up the ramp's surface for a point at ground-plane x."""
