@@ -222,7 +222,6 @@ def main(args) -> int:
     from pydrake.common.value import AbstractValue
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import EventStatus
 
     from dreamer_drake.controller.skill import Skill
     from dreamer_drake.controller.whole_body_control import ControlStatus
@@ -233,8 +232,7 @@ def main(args) -> int:
         quiet_garbage_collector, summary_us)
     from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig
     from dreamer_drake.scenario.metrics import compute_metrics
-    from dreamer_drake.scenario.metrics_probe import SIGNAL
-    from dreamer_drake.scenario.run import FALL_TILT_DEG, GroundTouchDetector
+    from dreamer_drake.scenario.run import SetFallMonitor
     limit_blas_threads(1)
     url = args.lcm_url or DEFAULT_LCM_URL
     link_config = RobotLinkConfig(watchdog_timeout=args.watchdog_ms / 1e3,
@@ -261,21 +259,8 @@ def main(args) -> int:
     set_standing(parts["robot"], context, scenario)
     simulator = Simulator(diagram, context)
     fell = {"value": False, "t": None}
-    probe_ctx = probe.GetMyContextFromRoot(context)
-    touches = GroundTouchDetector(parts["robot"])
     if scenario.stop_on_fall:
-        next_check = [0.0]
-
-        def monitor(root_context):
-            if root_context.get_time() < next_check[0]:
-                return EventStatus.Succeeded()
-            next_check[0] = root_context.get_time() + 0.01
-            y = probe.get_output_port().Eval(probe_ctx)
-            if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
-                fell["value"], fell["t"] = True, root_context.get_time()
-                return EventStatus.ReachedTermination(diagram, "the robot fell")
-            return EventStatus.Succeeded()
-        simulator.set_monitor(monitor)
+        fell = SetFallMonitor(simulator, diagram, parts["robot"], probe)
     watch = _Watch(robot_lcm, context, quiet=args.quiet)
     lcm.Subscribe(link_config.command_channel, watch.OnCommand)
     simulator.Initialize()

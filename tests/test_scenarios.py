@@ -246,3 +246,32 @@ def test_the_steep_ramp_skill_holds_the_heading_above_the_hand():
     assert (steep.task("base_heading").kp, steep.task("base_heading").kd) == (16.0, 8.0)
     np.testing.assert_array_equal(steep.task("hand_base").goal.position(0.0),
                                   plain.task("hand_base").goal.position(0.0))
+
+
+def test_the_fall_monitor_stops_a_tipped_robot_and_not_a_standing_one():
+    """SetFallMonitor (shared by the scenario run, the LCM loopback and robot-sim): the
+    robot standing, then the same robot with its base tipped 60 deg about x."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from dreamer_drake.scenario.run import SetFallMonitor
+    scenario = load_scenario(ROOT / "diagrams" / "hand_rectangle.yaml")
+    for tip_deg in (0.0, 60.0):
+        diagram, parts = build(scenario)
+        context = diagram.CreateDefaultContext()
+        robot = parts["robot"]
+        robot_ctx = robot.GetMyMutableContextFromRoot(context)
+        robot.SetStanding(robot_ctx)
+        plant = robot.plant
+        plant_ctx = robot.GetMutableSubsystemContext(plant, robot_ctx)
+        base = plant.GetBodyByName("base_link")
+        X = plant.EvalBodyPoseInWorld(plant_ctx, base)
+        plant.SetFreeBodyPose(plant_ctx, base, RigidTransform(
+            RollPitchYaw(math.radians(tip_deg), 0, 0), X.translation() + [0, 0, 0.3]))
+        simulator = Simulator(diagram, context)
+        fell = SetFallMonitor(simulator, diagram, robot, parts["probe"])
+        simulator.Initialize()
+        status = simulator.AdvanceTo(0.05)
+        stopped = status.reason() == status.ReturnReason.kReachedTerminationCondition
+        print(f"\ntipped {tip_deg} deg: fell {fell}, stopped {stopped}")
+        assert fell["value"] is (tip_deg > 0) and stopped is (tip_deg > 0), fell
+        if tip_deg > 0:
+            assert fell["t"] <= 0.02, fell  # within two 10 ms checks

@@ -24,17 +24,16 @@ import time
 import numpy as np
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from dreamer_drake.hardware.hardware_interface import HardwareInterface, HardwareInterfaceConfig
-from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig, SimulatedRobotLcm
+from dreamer_drake.hardware.simulated_robot_lcm import SimulatedRobotLcm
 from dreamer_drake.model import ControlModel
 from dreamer_drake.scenario.metrics import compute_metrics
-from dreamer_drake.scenario.metrics_probe import SIGNAL
 from dreamer_drake.scenario.run import (
-    FALL_TILT_DEG, AddScenarioSystems, GroundTouchDetector, make_controller, make_robot,
-    make_skills, terrain_map_for)
+    AddScenarioSystems, SetFallMonitor, make_controller, make_robot, make_skills,
+    terrain_map_for)
 
 
 def hardware_config_for(scenario, **overrides) -> HardwareInterfaceConfig:
@@ -105,22 +104,8 @@ def run_loopback(scenario, duration=None, lcm=None, hw_config=None,
     set_standing(parts["robot"], context, scenario)
     simulator = Simulator(diagram, context)
     fell = {"value": False, "t": None}
-    probe = parts["probe"]
-    probe_ctx = probe.GetMyContextFromRoot(context)
-    touches = GroundTouchDetector(parts["robot"])
     if scenario.stop_on_fall:
-        next_check = [0.0]
-
-        def monitor(root_context):
-            if root_context.get_time() < next_check[0]:
-                return EventStatus.Succeeded()
-            next_check[0] = root_context.get_time() + 0.01
-            y = probe.get_output_port().Eval(probe_ctx)
-            if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
-                fell["value"], fell["t"] = True, root_context.get_time()
-                return EventStatus.ReachedTermination(diagram, "the robot fell")
-            return EventStatus.Succeeded()
-        simulator.set_monitor(monitor)
+        fell = SetFallMonitor(simulator, diagram, parts["robot"], parts["probe"])
     wall0 = time.perf_counter()
     simulator.Initialize()
     # The initial sample reaches the estimator's first tick, as the direct wire's

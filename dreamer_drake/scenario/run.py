@@ -8,7 +8,6 @@ import time
 
 import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
-from pydrake.math import RigidTransform
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
@@ -47,6 +46,29 @@ class GroundTouchDetector:
             if info.bodyA_index() in self._watched or info.bodyB_index() in self._watched:
                 return True
         return False
+
+
+def SetFallMonitor(simulator, diagram, robot, probe) -> dict:
+    """Stops the simulation when the robot falls: the base tilted over FALL_TILT_DEG or
+    a body other than the rollers touching the ground, checked every 10 ms of simulated
+    time (the probe costs a kinematics pass). Returns {"value": fell, "t": time}, filled
+    in when it happens."""
+    fell = {"value": False, "t": None}
+    touches = GroundTouchDetector(robot)
+    probe_ctx = probe.GetMyContextFromRoot(simulator.get_context())
+    next_check = [0.0]
+
+    def monitor(root_context):
+        if root_context.get_time() < next_check[0]:
+            return EventStatus.Succeeded()
+        next_check[0] = root_context.get_time() + 0.01
+        y = probe.get_output_port().Eval(probe_ctx)
+        if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
+            fell["value"], fell["t"] = True, root_context.get_time()
+            return EventStatus.ReachedTermination(diagram, "the robot fell")
+        return EventStatus.Succeeded()
+    simulator.set_monitor(monitor)
+    return fell
 
 
 @dataclass
@@ -191,23 +213,9 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
                       joints={k: math.radians(v) for k, v in pose.joints_deg.items()})
     simulator = Simulator(diagram, context)
     simulator.set_target_realtime_rate(realtime_rate)
-    probe_ctx = parts["probe"].GetMyContextFromRoot(context)
     fell = {"value": False, "t": None}
-    touches = GroundTouchDetector(robot)
     if scenario.stop_on_fall:
-        next_check = [0.0]
-
-        def monitor(root_context):
-            # Checked every 10 ms of simulated time (the probe costs a kinematics pass).
-            if root_context.get_time() < next_check[0]:
-                return EventStatus.Succeeded()
-            next_check[0] = root_context.get_time() + 0.01
-            y = parts["probe"].get_output_port().Eval(probe_ctx)
-            if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
-                fell["value"], fell["t"] = True, root_context.get_time()
-                return EventStatus.ReachedTermination(diagram, "the robot fell")
-            return EventStatus.Succeeded()
-        simulator.set_monitor(monitor)
+        fell = SetFallMonitor(simulator, diagram, robot, parts["probe"])
     T = scenario.duration if duration is None else duration
     if meshcat is not None and html_path:
         parts_vis = [s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer)]
