@@ -3,9 +3,9 @@
 # slope_16deg.yaml's skill and options (the kinesthetic_steep skill, the person's
 # force estimated at the hand, the wheels' creep counted, the 5 mm corner band for
 # wheels leaving and climbing onto the ramp, the inequality QP; their reasons are in
-# that file). Session 19: no fall in the six full runs made (sensor seeds 0-1 on
-# Python 3.11 and 3.12, seed 2 on 3.12, seed 3 on 3.11); at 16 deg one of eight fell
-# (slope_16deg.yaml). The model's static limits for this heading (wheel 0 uphill),
+# that file). No fall in all eight full runs (sensor seeds 0-3 on Python 3.11 and
+# 3.12; sessions 19-20). At 15.7 deg (90 % of the limit below; session 20) one of
+# eight fell (3.12 seed 2 at 39.6 s), as at 16 deg (slope_16deg.yaml). The model's static limits for this heading (wheel 0 uphill),
 # with the hand held at its rest point: 17.4 deg (friction 0.8) and 17.7 deg
 # (tipping); 15 deg is 86 % of the lower, under the issue's 90 %. Until session 19
 # this file ran 9 deg with the plain kinesthetic skill and a 0.2 m CoM slope offset
