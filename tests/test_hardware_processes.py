@@ -150,10 +150,14 @@ def nominal(tmp_path_factory):
             "controller", "--scenario", str(scenario), "--lcm-url", URL, "--duration", "10.3",
             "--quiet", "--metrics-json", str(tmp / "controller.json")))
         monitor = Proc(ns, tmp, "monitor", cli(
-            "link-status", "--lcm-url", URL, "--duration", "25", "--interval", "1", "--json"))
+            "link-status", "--lcm-url", URL, "--duration", "600", "--interval", "1", "--json"))
         try:
             assert robot.wait(240) == 0, robot.err()[-3000:]
             assert ctrl.wait(60) == 0, ctrl.err()[-3000:]
+            # The monitor listens for the whole run, however slow this machine is
+            # (it failed CI when its wall-clock duration, 25 s, ended before a run
+            # at x0.18); one more interval so that it reports the last statuses.
+            time.sleep(1.5)
         finally:
             monitor.stop()
             robot.stop()
@@ -267,7 +271,12 @@ def test_link_status_monitor(nominal):
         assert m["latency_median_us"] is not None
     assert np.mean([m["robot_mode"] == "run" and m["robot_watchdog"] == "ok"
                     for m in whole]) >= 0.75
-    assert max(m["status_total"] for m in nominal["monitor"]) > 5000
+    # It heard (nearly) every status the robot published: the loopback loses none,
+    # a listener that falls behind can lose a few from its socket buffer.
+    published = nominal["robot"]["statuses_published"]
+    heard = max(m["status_total"] for m in nominal["monitor"])
+    print(f"statuses heard by link-status: {heard} of {published} published")
+    assert 0.9 * published <= heard <= published, (heard, published)
 
 
 @pytest.fixture(scope="module")
