@@ -258,9 +258,8 @@ def main(args) -> int:
     diagram.GetInputPort("task_status").FixValue(context, AbstractValue.Make(ControlStatus()))
     set_standing(parts["robot"], context, scenario)
     simulator = Simulator(diagram, context)
-    fell = {"value": False, "t": None}
-    if scenario.stop_on_fall:
-        fell = SetFallMonitor(simulator, diagram, parts["robot"], probe)
+    fell = SetFallMonitor(simulator, diagram, parts["robot"], probe,
+                          enabled=scenario.stop_on_fall)
     watch = _Watch(robot_lcm, context, quiet=args.quiet)
     lcm.Subscribe(link_config.command_channel, watch.OnCommand)
     simulator.Initialize()

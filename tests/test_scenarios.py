@@ -250,11 +250,12 @@ def test_the_steep_ramp_skill_holds_the_heading_above_the_hand():
 
 def test_the_fall_monitor_stops_a_tipped_robot_and_not_a_standing_one():
     """SetFallMonitor (shared by the scenario run, the LCM loopback and robot-sim): the
-    robot standing, then the same robot with its base tipped 60 deg about x."""
+    robot standing, then the same robot with its base tipped 60 deg about x, then tipped
+    with the monitor off (a scenario's stop_on_fall: false)."""
     from pydrake.math import RigidTransform, RollPitchYaw
     from dreamer_drake.scenario.run import SetFallMonitor
     scenario = load_scenario(ROOT / "diagrams" / "hand_rectangle.yaml")
-    for tip_deg in (0.0, 60.0):
+    for tip_deg, enabled in ((0.0, True), (60.0, True), (60.0, False)):
         diagram, parts = build(scenario)
         context = diagram.CreateDefaultContext()
         robot = parts["robot"]
@@ -267,11 +268,12 @@ def test_the_fall_monitor_stops_a_tipped_robot_and_not_a_standing_one():
         plant.SetFreeBodyPose(plant_ctx, base, RigidTransform(
             RollPitchYaw(math.radians(tip_deg), 0, 0), X.translation() + [0, 0, 0.3]))
         simulator = Simulator(diagram, context)
-        fell = SetFallMonitor(simulator, diagram, robot, parts["probe"])
+        fell = SetFallMonitor(simulator, diagram, robot, parts["probe"], enabled=enabled)
         simulator.Initialize()
         status = simulator.AdvanceTo(0.05)
         stopped = status.reason() == status.ReturnReason.kReachedTerminationCondition
-        print(f"\ntipped {tip_deg} deg: fell {fell}, stopped {stopped}")
-        assert fell["value"] is (tip_deg > 0) and stopped is (tip_deg > 0), fell
-        if tip_deg > 0:
+        print(f"\ntipped {tip_deg} deg, monitor {enabled}: fell {fell}, stopped {stopped}")
+        expect = tip_deg > 0 and enabled
+        assert fell["value"] is expect and stopped is expect, fell
+        if expect:
             assert fell["t"] <= 0.02, fell  # within two 10 ms checks

@@ -103,9 +103,8 @@ def run_loopback(scenario, duration=None, lcm=None, hw_config=None,
     context = diagram.CreateDefaultContext()
     set_standing(parts["robot"], context, scenario)
     simulator = Simulator(diagram, context)
-    fell = {"value": False, "t": None}
-    if scenario.stop_on_fall:
-        fell = SetFallMonitor(simulator, diagram, parts["robot"], parts["probe"])
+    fell = SetFallMonitor(simulator, diagram, parts["robot"], parts["probe"],
+                          enabled=scenario.stop_on_fall)
     wall0 = time.perf_counter()
     simulator.Initialize()
     # The initial sample reaches the estimator's first tick, as the direct wire's

@@ -48,12 +48,14 @@ class GroundTouchDetector:
         return False
 
 
-def SetFallMonitor(simulator, diagram, robot, probe) -> dict:
+def SetFallMonitor(simulator, diagram, robot, probe, *, enabled: bool = True) -> dict:
     """Stops the simulation when the robot falls: the base tilted over FALL_TILT_DEG or
     a body other than the rollers touching the ground, checked every 10 ms of simulated
     time (the probe costs a kinematics pass). Returns {"value": fell, "t": time}, filled
-    in when it happens."""
+    in when it happens (never, when not enabled: scenario.stop_on_fall false)."""
     fell = {"value": False, "t": None}
+    if not enabled:
+        return fell
     touches = GroundTouchDetector(robot)
     probe_ctx = probe.GetMyContextFromRoot(simulator.get_context())
     next_check = [0.0]
@@ -213,9 +215,8 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
                       joints={k: math.radians(v) for k, v in pose.joints_deg.items()})
     simulator = Simulator(diagram, context)
     simulator.set_target_realtime_rate(realtime_rate)
-    fell = {"value": False, "t": None}
-    if scenario.stop_on_fall:
-        fell = SetFallMonitor(simulator, diagram, robot, parts["probe"])
+    fell = SetFallMonitor(simulator, diagram, robot, parts["probe"],
+                          enabled=scenario.stop_on_fall)
     T = scenario.duration if duration is None else duration
     if meshcat is not None and html_path:
         parts_vis = [s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer)]
