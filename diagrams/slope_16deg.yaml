@@ -117,9 +117,15 @@ skill_parameters:
 estimator:
   corner_band: 0.005
   rolling_creep: 0.8e-4
-# The motors' limits, the wheels' least load (50 N) and a friction cone under the
-# terrain's (0.6 of 0.8) and the joint limits, as inequalities of the lexicographic QP
-# (session 12; controller/inequality_qp.py).
+# The motors' limits, the wheels' least load and a friction cone under the terrain's
+# (0.6 of 0.8) and the joint limits, as inequalities of the lexicographic QP (session
+# 12; controller/inequality_qp.py). The least load is 70 N here (session 21; 50 N, the
+# default, before): up the ramp the model holds the front wheel at the least load (the
+# CoM at its static floor), and the plant's front wheel carried less than the model's
+# (5th percentile 24-26 N at 50 N), so at the ramp's foot coming down it lifted for
+# 0.2-1.0 s (3.12 seed 2 fell). At 70 N: 43-44 N, lifted 0.04-0.25 s; 90 N fell at
+# 48.5 s on that seed (README.md).
 inequality_qp:
   enabled: true
   friction: 0.6
+  min_normal_force: 70.0

@@ -80,7 +80,11 @@ def test_slope_16deg_one_climb_up_and_back_down_across_the_foot():
     the full runs; session 19, the creep counted and a 5 mm band: 18.1 N here on
     Python 3.11, and on 3.12 a spike of 176 N as the rear wheels dropped onto the board
     (the person's damper: the hand jolts), which the full runs show too (over 60 N for
-    0.05-0.19 s)."""
+    0.05-0.19 s).
+    Session 21: the QP's least load 70 N; with all three wheels on the ramp the
+    plant's front wheel (which the model holds at the least load up the ramp) carries
+    at least half of it 95 % of the time (full runs: 5th percentile 43-44 N; 24-26 N
+    with 50 N, where it lifted for up to 1 s at the foot coming down)."""
     import numpy as np
     from dreamer_drake.scenario.metrics_probe import SIGNALS
     s = scenario("slope_16deg", [
@@ -96,15 +100,21 @@ def test_slope_16deg_one_climb_up_and_back_down_across_the_foot():
     F = np.hypot(r.signals[SIGNALS.index("person_force_x")],
                  r.signals[SIGNALS.index("person_force_y")])
     foot = (x > 0.95) & (x < 1.1) & (r.times > 8.0)  # the rear wheels at the foot
+    ramp = x > 1.15  # all three wheels on the ramp
+    front = r.signals[SIGNALS.index("wheel_0_load")][ramp]
     dt = float(np.median(np.diff(r.times)))
     over = float(np.sum(F[foot] > 40.0)) * dt
     print(f"\nslope 16 deg, one climb up and down: climbed {m['distance_climbed_m']:.3f} m, "
           f"tilt max {m['tilt_max_deg']:.1f} deg, fell {m['fell']} at {m['fell_time_s']} s, "
           f"base x at the end {x[-1]:.3f} m, person's pull over the foot max "
           f"{F[foot].max() if foot.any() else float('nan'):.1f} N, over 40 N for {over:.3f} s, "
-          f"slip fraction {m['wheel_slip_fraction']:.4f}")
+          f"slip fraction {m['wheel_slip_fraction']:.4f}; front wheel on the ramp (plant) "
+          f"median {np.median(front):.0f} N, 5th percentile {np.percentile(front, 5):.0f} N")
     assert m["fell"] is False, m
     assert m["distance_climbed_m"] >= 0.3 and m["tilt_max_deg"] >= 15.0, m
+    least = s.inequality_qp.min_normal_force
+    assert front.size > 100 and np.percentile(front, 5) >= 0.5 * least, \
+        (np.percentile(front, 5), least)
     assert x[-1] < 0.8, x[-1]  # back on the board (the foot at 0.9 m)
     assert foot.sum() > 10 and over <= 0.2, (over, F[foot].max())
     assert m["wheel_slip_fraction"] < 0.05, m
