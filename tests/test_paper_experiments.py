@@ -20,10 +20,10 @@ the suite (stated per test); the full-length runs and their figures are in READM
   * upper-body compliance (diagrams/upper_body_compliance.yaml), estimator in the loop,
     the first 8.7 s (two table points, the torso and the forearm pushes): no fall, each
     push's peak hand deviation <= 5 cm and the hand back within 5 mm in <= 1 s;
-  * the steepest ramp climbed (diagrams/slope_max.yaml, 15 deg), compressed as the 7
-    deg climb, one climb (the target 0.979 m ahead, 0.233 m up in 6 s): no fall, the
-    whole robot onto the ramp (tilt >= 14 deg), climbed >= 0.45 m, slip under 5 % of
-    the time (the CoM error is printed, not asserted: at 15 deg its static floor with
+  * the steepest ramp climbed (diagrams/slope_max.yaml, 16.5 deg), compressed as the
+    7 deg climb, one climb (the target 0.973 m ahead, 0.256 m up in 6 s): no fall, the
+    whole robot onto the ramp (tilt >= 15.5 deg), climbed >= 0.45 m, slip under 5 % of
+    the time (the CoM error is printed, not asserted: at 16.5 deg its static floor with
     the hand held is over the 3 cm target, README.md);
   * balance on the tilting platform, 6 deg forward and 9 deg backward (the largest
     tilts at which the CoM can be held over the centroid; diagrams/balance_tilt.yaml
@@ -151,23 +151,23 @@ def test_upper_body_compliance_first_two_pushes_with_the_estimator():
 
 
 def test_slope_max_one_climb_with_the_estimator():
-    """One compressed climb of the file (15 deg; the person's target 0.979 m ahead and
-    0.233 m up in 6 s, then held): no fall, the whole robot onto the ramp (base tilt
-    over 14 deg) and more than half of the 0.9 m up it, the wheels slipping under 5 %
-    of the time."""
+    """One compressed climb of the file (16.5 deg; the person's target 0.973 m ahead
+    and 0.256 m up in 6 s, then held): no fall, the whole robot onto the ramp (base
+    tilt over 15.5 deg) and more than half of the 0.9 m up it, the wheels slipping
+    under 5 % of the time."""
     s = scenario("slope_max", [
         "events=[{kind: enable_upper_body, time: 0.5}, {kind: enable_base, time: 1.0}]",
         "disturbances.person.start_time=2.0",
-        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 0.979, 0, 0.233], "
-        "[11.0, 0.979, 0, 0.233]]",
+        "disturbances.person.waypoints=[[2.0, 0, 0, 0], [8.0, 0.973, 0, 0.256], "
+        "[11.0, 0.973, 0, 0.256]]",
         "duration=11.0"])
-    assert s.state_source == "estimator" and s.terrain.slope_deg == 15.0
+    assert s.state_source == "estimator" and s.terrain.slope_deg == 16.5
     m = run(scenario=s, progress=False).metrics
-    print(f"\nslope_max (15 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, tilt "
+    print(f"\nslope_max (16.5 deg), one climb: climbed {m['distance_climbed_m']:.3f} m, tilt "
           f"max {m['tilt_max_deg']:.1f} deg, CoM error max {m['com_error_max_m'] * 100:.2f} "
           f"cm, slip fraction {m['wheel_slip_fraction']:.4f}")
     assert m["fell"] is False, m
-    assert m["tilt_max_deg"] >= 14.0 and m["distance_climbed_m"] >= 0.45, m
+    assert m["tilt_max_deg"] >= 15.5 and m["distance_climbed_m"] >= 0.45, m
     assert m["wheel_slip_fraction"] < 0.05, m
 
 
