@@ -9,6 +9,7 @@
 # 0.8) and 17.7 deg (tipping); 16.5 deg is 95 % of the lower (the person's pull at the
 # hand, which those limits leave out, helps: README.md). Sessions 19-20 (least load 50
 # N): 15 deg (86 %), no fall in eight runs; 15.7 and 16 deg fell in one of eight.
+# 17 deg (98 %): 3.12 seed 2 fell at 47.4 s, stalled at the foot on the third climb.
 # Until session 19 this file ran 9 deg with the plain kinesthetic skill and a 0.2 m
 # CoM slope offset (52 %): without the corner band every ramp over 9 deg fell at the
 # foot, and with session 16-18's band 12 and 14 deg fell in one run of two or four.
