@@ -28,6 +28,7 @@
 # Session 19: the estimator counts the wheels' creep and the corner band (below) is 5
 # mm, for climbing wheels too: no fall in 7 of 8 full runs; one fell at 44.0 s on the
 # third climb, after the front wheel lifted on the second way down (README.md).
+# Session 21: the wheels' least load 70 N (below): no fall in 8 of 8 full runs.
 name: slope_16deg
 description: kinesthetic climbing of a 16 deg ramp, pulled by the hand
 duration: 55.0
@@ -122,9 +123,9 @@ estimator:
 # 12; controller/inequality_qp.py). The least load is 70 N here (session 21; 50 N, the
 # default, before): up the ramp the model holds the front wheel at the least load (the
 # CoM at its static floor), and the plant's front wheel carried less than the model's
-# (5th percentile 24-26 N at 50 N), so at the ramp's foot coming down it lifted for
-# 0.2-1.0 s (3.12 seed 2 fell). At 70 N: 43-44 N, lifted 0.04-0.25 s; 90 N fell at
-# 48.5 s on that seed (README.md).
+# (5th percentile 24-26 N at 50 N, measured on 15.7 deg), so at the ramp's foot coming
+# down it lifted for 0.2-1.0 s (3.12 seed 2 fell). At 70 N on 16 deg: 43-44 N, lifted
+# 0.03-0.36 s; 90 N fell at 48.5 s on that seed (README.md).
 inequality_qp:
   enabled: true
   friction: 0.6
