@@ -14,6 +14,7 @@ from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from dreamer_drake.model.control_model import standing_positions
+from dreamer_drake.model.model_error import ModelErrorConfig
 from dreamer_drake.model.omni_rollers import AddOmniRollers, OmniRollerConfig, hub_inertia
 from dreamer_drake.model.paths import dreamer_urdf_path
 from dreamer_drake.model.robot_indices import BASE_BODY, WHEEL_JOINTS, WIRE, RobotIndices
@@ -40,6 +41,8 @@ class SimulatedPlantConfig:
     plant: MultibodyPlantConfig = field(default_factory=default_plant_config)
     rollers: OmniRollerConfig = field(default_factory=OmniRollerConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    # How the simulated robot differs from dreamer.urdf (none by default).
+    model_error: ModelErrorConfig = field(default_factory=ModelErrorConfig)
 
 
 @dataclass
@@ -151,6 +154,10 @@ def AddSimulatedDreamer(builder, config: SimulatedPlantConfig | None = None,
     urdf_path = urdf_path or dreamer_urdf_path()
     plant, scene_graph = AddMultibodyPlant(config.plant, builder)
     text, wheel_radius = _sim_urdf_text(urdf_path, config.rollers)
+    text = config.model_error.ApplyToUrdf(text)
+    if config.model_error.wheel_radius:
+        wheel_radius += config.model_error.wheel_radius
+        config.rollers.Validate(wheel_radius, where="rollers (with model_error.wheel_radius)")
     (instance,) = Parser(plant).AddModelsFromString(text, "urdf")
     rollers = [AddOmniRollers(plant, plant.GetJointByName(n, instance).child_body(),
                               wheel_radius, config.rollers, config.terrain.friction)

@@ -80,6 +80,9 @@ class SensorConfig:
     torque_noise_std: float = 0.0
     # Motor-enable flags reported in the bundle: upper body motors, base (wheel) motors.
     motor_enable: list[float] = field(default_factory=lambda: [1.0, 1.0])
+    # Constant offset of an encoder's position (rad) by joint name (ENCODER_JOINTS), a
+    # calibration error; applied before the quantization, whatever `noise` says.
+    encoder_bias: dict[str, float] = field(default_factory=dict)
 
     def Validate(self, where: str = "sensors") -> None:
         if not self.sample_period > 0:
@@ -97,6 +100,12 @@ class SensorConfig:
             if value.shape != (n,) or not np.all(np.isfinite(value)):
                 raise ValueError(f"{where}.{name}: must be {n} finite numbers, got "
                                  f"{getattr(self, name)}")
+        for name, value in self.encoder_bias.items():
+            if name not in ENCODER_JOINTS:
+                raise ValueError(f"{where}.encoder_bias.{name}: no encoder on '{name}'; "
+                                 f"allowed {list(ENCODER_JOINTS)}")
+            if not math.isfinite(value):
+                raise ValueError(f"{where}.encoder_bias.{name}: must be finite, got {value}")
         if self.encoder_velocity_mode not in ENCODER_VELOCITY_MODES:
             raise ValueError(f"{where}.encoder_velocity_mode: unknown mode "
                              f"'{self.encoder_velocity_mode}', allowed "
@@ -128,6 +137,7 @@ class SensorSampler(LeafSystem):
         self._v_idx = sim_indices.nq + sim_indices.v_indices(ENCODER_JOINTS)
         self._period = float(c.sample_period)
         self._res = float(c.encoder_resolution)
+        self._encoder_bias = np.array([c.encoder_bias.get(n, 0.0) for n in ENCODER_JOINTS])
         self._fd = c.encoder_velocity_mode == "finite_difference"
         on = 1.0 if c.noise else 0.0
         self._gyro_bias = on * np.asarray(c.gyro_bias, float)
@@ -175,7 +185,7 @@ class SensorSampler(LeafSystem):
         k = int(round(context.get_time() / self._period))
         x = self._x_in.Eval(context)
         w = self._noise(k)
-        q = x[self._q_idx]
+        q = x[self._q_idx] + self._encoder_bias
         q_meas = np.round(q / self._res) * self._res if self._res > 0 else q.copy()
         if self._fd:
             qd = np.zeros(_N_ENC) if held is None else (q_meas - held[self._prev]) / self._period

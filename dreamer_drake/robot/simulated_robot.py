@@ -79,8 +79,11 @@ class SimulatedRobot(Diagram):
         self.plant = plant
         limits = self.sim.indices.effort_limits
         sat = builder.AddNamedSystem("motor_limits", Saturation(-limits, limits))
+        # The motors' torque error (model_error.motor_torque) acts after the limits:
+        # the measured torques (the sensor bundle) read the limits' output.
         to_u = builder.AddNamedSystem("motor_to_actuation", MatrixGain(
-            motor_to_actuation_matrix(self.sim.indices)))
+            motor_to_actuation_matrix(self.sim.indices)
+            @ np.diag(self.config.model_error.motor_torque_scales())))
         builder.Connect(sat.get_output_port(), to_u.get_input_port())
         builder.Connect(to_u.get_output_port(), plant.get_actuation_input_port(instance))
         builder.ExportInput(sat.get_input_port(), "motor_torques")

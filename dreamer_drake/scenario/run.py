@@ -140,7 +140,8 @@ def AddScenarioSystems(builder, scenario, robot, controller, model, skills, mesh
 def make_robot(scenario) -> SimulatedRobot:
     """The scenario's simulated robot (build() and the LCM loop, hardware/loopback.py)."""
     return SimulatedRobot(SimulatedPlantConfig(plant=scenario.plant, rollers=scenario.rollers,
-                                               terrain=scenario.terrain),
+                                               terrain=scenario.terrain,
+                                               model_error=scenario.model_error),
                           sensor_config=scenario.sensors)
 
 

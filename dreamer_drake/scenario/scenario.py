@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import re
 import typing
 
 import yaml
@@ -13,6 +14,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from dreamer_drake.model.model_error import ModelErrorConfig
 from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.simulated_plant import default_plant_config
 from dreamer_drake.model.terrain import TerrainConfig
@@ -61,6 +63,9 @@ class Scenario:
     plant: MultibodyPlantConfig = field(default_factory=default_plant_config)
     rollers: OmniRollerConfig = field(default_factory=OmniRollerConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    # How the simulated robot differs from the controller's model (dreamer.urdf):
+    # masses, centres of mass, wheel radius, motor torques. None by default.
+    model_error: ModelErrorConfig = field(default_factory=ModelErrorConfig)
     # The simulated IMU and encoders (noise, bias, rates), and the estimator.
     sensors: SensorConfig = field(default_factory=SensorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
@@ -124,6 +129,8 @@ class Scenario:
         if not self.log_period > 0:
             raise ValueError(f"{where}.log_period: must be > 0 s")
         self.terrain.Validate(f"{where}.terrain")
+        self.model_error.Validate(f"{where}.model_error")
+        self.sensors.Validate(f"{where}.sensors")
         self.estimator.Validate(f"{where}.estimator")
         self.joint_limit_guard.Validate(f"{where}.joint_limit_guard")
         self.joint_limits.Validate(f"{where}.joint_limits")
@@ -216,8 +223,21 @@ def load_scenario(path) -> Scenario:
     return scenario
 
 
+def _path_parts(item: str, key: str) -> list:
+    """'disturbances.pushes[0].force' -> ['disturbances', 'pushes', 0, 'force']."""
+    parts = []
+    for name in key.split("."):
+        m = re.fullmatch(r"([^\[\]]+)((?:\[\d+\])*)", name)
+        if not m:
+            raise ValueError(f"--set {item}: '{name}' is not a field name or name[index]")
+        parts.append(m.group(1))
+        parts += [int(k) for k in re.findall(r"\[(\d+)\]", m.group(2))]
+    return parts
+
+
 def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
-    """`--set key=value` overrides, e.g. terrain.slope_deg=16 or duration=5; the value is
+    """`--set key=value` overrides, e.g. terrain.slope_deg=16, duration=5 or
+    disturbances.pushes[0].duration=0.3 (an item of a list by its index); the value is
     parsed as YAML and the whole scenario is re-validated."""
     import yaml
     from pydrake.common.yaml import yaml_dump_typed
@@ -227,14 +247,23 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
             raise ValueError(f"--set {item}: expected key=value")
         key, value = item.split("=", 1)
         node = data
-        parts = key.split(".")
-        for p in parts[:-1]:
-            if not isinstance(node, dict) or p not in node:
+        parts = _path_parts(item, key)
+        for before, p in zip([None] + parts, parts[:-1]):
+            if isinstance(p, int):
+                if not isinstance(node, list) or p >= len(node):
+                    size = len(node) if isinstance(node, list) else 0
+                    raise ValueError(f"--set {item}: '{before}' has no item [{p}] "
+                                     f"({size} items)")
+            elif not isinstance(node, dict) or p not in node:
                 raise ValueError(f"--set {item}: no field '{p}' in the scenario")
             node = node[p]
-        if not isinstance(node, dict):
+        last = parts[-1]
+        if isinstance(last, int):
+            if not isinstance(node, list) or last >= len(node):
+                raise ValueError(f"--set {item}: no item [{last}] to set")
+        elif not isinstance(node, dict):
             raise ValueError(f"--set {item}: '{parts[-2]}' is not a section")
-        node[parts[-1]] = yaml.safe_load(value)
+        node[last] = yaml.safe_load(value)
     try:
         result = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(data))
     except (RuntimeError, ValueError, TypeError) as e:
