@@ -1,4 +1,4 @@
-"""Constrained dynamics (DESIGN.md section 4) on the control model, and a cross-check
+"""Constrained dynamics (docs/design.md section 4) on the control model, and a cross-check
 against Drake's own contact solution on the simulated plant (rollers, SAP, 1 ms)."""
 
 import math

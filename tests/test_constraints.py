@@ -1,4 +1,4 @@
-"""Constraint rows (DESIGN.md section 3) against finite differences of the kinematics
+"""Constraint rows (docs/design.md section 3) against finite differences of the kinematics
 they describe, at random states on flat and sloped terrain.
 
 Finite differences move the state along q(t) = normalize(q + t N(q) v) (N(q) =

@@ -1,4 +1,4 @@
-"""Posture convergence (DESIGN.md section 4, issue 3 "Verify"): the paper's dynamically
+"""Posture convergence (docs/design.md section 4, issue 3 "Verify"): the paper's dynamically
 weighted posture law reaches the minimum posture energy the higher tasks allow.
 
 Configuration: the kinesthetic skill CoM > hand-base > base damping > posture with the

@@ -1,5 +1,5 @@
 """Strict priority and linearization of the prioritized whole-body controller
-(DESIGN.md section 4, issue 3 "Verify"), on the control model's own constrained
+(docs/design.md section 4, issue 3 "Verify"), on the control model's own constrained
 dynamics.
 
 States: the upper-body joints uniform within their limits (thorax = hip, the wire),
@@ -247,14 +247,14 @@ def test_weighted_posture_level_gets_its_command_in_its_controllable_directions(
         model, control, states):
     """The paper's law (here without the derivative terms, which do not change this)
     commands u_p in the span of the controllable directions U_r, and the level achieves
-    U_r^T xdd_p = U_r^T u_p (DESIGN.md section 4). U_r is recomputed here from the
+    U_r^T xdd_p = U_r^T u_p (docs/design.md section 4). U_r is recomputed here from the
     result's operators with the recursion written out independently."""
     for q, v in states[:20]:
         r = compute(control, q, v, kinesthetic(law="weighted_static"))
         dyn = r.dynamics
         phi, UNbar = dyn.phi_star, dyn.UNbar
         N = np.eye(len(ACTUATED_JOINTS))
-        for k in range(3):  # the recursion of DESIGN.md section 4, independently written
+        for k in range(3):  # the recursion of docs/design.md section 4, independently written
             G = r.jacobians[k] @ UNbar
             Js = G @ N
             M = Js @ phi @ Js.T

@@ -1,4 +1,4 @@
-"""Task library (DESIGN.md section 4): every task's J and J̇v against central finite
+"""Task library (docs/design.md section 4): every task's J and J̇v against central finite
 differences of its own coordinates, and the run-time parameters and feedback law.
 
 Finite differences move the state along q(t) = normalize(q + t N(q) v) (N(q) =

@@ -1,4 +1,4 @@
-"""Kinematics of an omni wheel's ground contact (DESIGN.md section 3).
+"""Kinematics of an omni wheel's ground contact (docs/design.md section 3).
 
 For wheel i with centre C, axle unit vector a (the wheel frame's z axis, in world),
 radius R and terrain normal n (unit, in world):

@@ -1,4 +1,4 @@
-"""Builds and runs a scenario's diagram (DESIGN.md section 8): simulated robot,
+"""Builds and runs a scenario's diagram (docs/design.md section 8): simulated robot,
 controller system, disturbances, operator events, probes, Meshcat."""
 
 from dataclasses import dataclass

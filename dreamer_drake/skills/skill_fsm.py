@@ -1,4 +1,4 @@
-"""SkillFSM: the skill state machine (DESIGN.md section 6).
+"""SkillFSM: the skill state machine (docs/design.md section 6).
 
 It holds the requested skill and the operator switches, and outputs the skill the
 controller runs:
