@@ -1,7 +1,7 @@
 # Balance on flat ground with the estimator in the loop and a 30 N push on the thorax
 # at 1 s; the controller at 200 Hz (the paper's rate), which a Python controller keeps
 # up with in real time on a small machine: the scenario of the hardware rehearsal
-# (README, "Hardware runs over LCM").
+# (docs/hardware.md).
 name: balance_push
 description: balance on flat ground, estimator in the loop, a 30 N push at 1 s
 duration: 10.0

@@ -1,10 +1,8 @@
 # balance_tilt.yaml with its CoM task removed: the same platform (6 deg forward, 9 deg
-# backward), the same base level and the same posture goal (the arm raised and
-# stretched, which holds the CoM over the centroid at 5 deg forward), posture only.
-# Nothing moves the CoM as the platform turns: on the backward half-cycle the raised
-# arm adds to the tilt (session 15, estimator: a fall at 8.1 s; with the paper's
-# nominal posture goal instead the robot stands and its CoM swings 10.6 cm, session 6;
-# README.md has both).
+# back), base level and posture goal, posture only: the paper's comparison run. Nothing
+# moves the CoM as the platform turns, and on the backward half-cycle the raised arm
+# adds to the tilt: the robot falls (with the paper's nominal posture goal it stands
+# and its CoM swings about ten times as far as with the CoM task; docs/experiments.md).
 # Skill: base (compliant damping, heading held) > posture.
 name: balance_tilt_no_com
 description: no balance task (posture only) on the same platform

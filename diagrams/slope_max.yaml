@@ -1,18 +1,9 @@
-# The steepest ramp the robot climbs kinesthetically without falling (issue 7): 16.5
-# deg, three climbs up about 0.9 m and back down, the estimator in the loop, with
-# slope_16deg.yaml's skill and options (the kinesthetic_steep skill, the person's
-# force estimated at the hand, the wheels' creep counted, the 5 mm corner band for
-# wheels leaving and climbing onto the ramp, the inequality QP with the wheels' least
-# load 70 N; their reasons are in that file). No fall in all eight full runs (sensor
-# seeds 0-3 on Python 3.11 and 3.12; session 21). The model's static limits for this
-# heading (wheel 0 uphill), with the hand held at its rest point: 17.4 deg (friction
-# 0.8) and 17.7 deg (tipping); 16.5 deg is 95 % of the lower (the person's pull at the
-# hand, which those limits leave out, helps: README.md). Sessions 19-20 (least load 50
-# N): 15 deg (86 %), no fall in eight runs; 15.7 and 16 deg fell in one of eight.
-# 17 deg (98 %): 3.12 seed 2 fell at 47.4 s, stalled at the foot on the third climb.
-# Until session 19 this file ran 9 deg with the plain kinesthetic skill and a 0.2 m
-# CoM slope offset (52 %): without the corner band every ramp over 9 deg fell at the
-# foot, and with session 16-18's band 12 and 14 deg fell in one run of two or four.
+# The steepest ramp the robot climbs kinesthetically without falling: 16.5 deg, three
+# climbs of about 0.9 m up and back, estimator in the loop, with slope_16deg.yaml's
+# skill and options (their reasons are in that file) and the person's target scaled to
+# the slope. 16.5 deg is 95 % of the model's static limit for this heading with the
+# hand held (17.4 deg); no fall in 8 of 8 runs across sensor seeds and Pythons, while
+# 17 deg fell in one of two (docs/experiments.md, "The steepest ramp").
 name: slope_max
 description: the steepest ramp climbed, 16.5 deg, pulled by the hand
 duration: 55.0

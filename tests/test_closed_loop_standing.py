@@ -1,4 +1,4 @@
-"""Closed loop on the simulated robot (issue 3 "Verify"): the SimulatedRobot diagram
+"""Closed loop on the simulated robot: the SimulatedRobot diagram
 (omni rollers, wire coupler, SAP contact, motor saturation) with its true state and true
 terrain normals fed to the WholeBodyController (no estimator), the paper's kinesthetic
 skill CoM > hand-base > base damping > posture, standing on flat ground.

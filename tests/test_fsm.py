@@ -1,4 +1,4 @@
-"""The skill state machine (issue 5 "Verify"), in a small diagram WITHOUT the simulated
+"""The skill state machine, in a small diagram WITHOUT the simulated
 robot: an OperatorEventSource (scheduled events, or Meshcat buttons pressed by injected
 websocket messages) feeds the SkillFSM; its task_status and estimated_state inputs are
 fixed values that the tests change between Simulator.AdvanceTo calls.

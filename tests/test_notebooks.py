@@ -1,4 +1,4 @@
-"""The notebooks (issue 5 deliverable 8) run clean: every notebook under notebooks/ is
+"""The notebooks run clean: every notebook under notebooks/ is
 executed, its code cells in order in one namespace (as a kernel would; no Jupyter
 needed), from the notebooks/ folder, with DREAMER_NOTEBOOK_QUICK=1 (the notebooks
 shorten their runs) and DREAMER_NOTEBOOK_OUT set to a temporary folder (the files they

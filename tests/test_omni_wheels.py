@@ -225,12 +225,12 @@ def test_standing_robot_rolls_under_a_small_push(direction_deg):
 @pytest.mark.slow
 def test_held_on_a_ramp_the_simulated_robot_slides_with_the_time_step():
     """analysis.ramp_creep: the robot with its wheels PD-held still. On the flat board
-    it stays put; on the 16 deg ramp it slides down (measured, session 17: 12.3 mm/s
-    at 1 ms, the figure behind the estimate's 5.5 cm drift on the 16 deg climbs) while
+    it stays put; on the 16 deg ramp it slides down (12.3 mm/s at 1 ms, the figure
+    behind the estimate's 5.5 cm drift on the 16 deg climbs) while
     its rims barely turn, and the slide halves with the plant's time step: SAP's
     regularized friction, not a friction limit (the ramp asks for 0.29 of the
     terrain's 0.8). A Drake whose contact solver stops creeping fails this, and the
-    README's account of the 16 deg falls must then be measured again."""
+    account of the 16 deg falls in docs/experiments.md must then be measured again."""
     from dreamer_drake.analysis.ramp_creep import measure_ramp_creep
     flat = measure_ramp_creep(0.0, 0.001, x=0.45, settle=0.5, duration=1.5)
     coarse = measure_ramp_creep(16.0, 0.001, settle=0.5, duration=1.5)

@@ -1,5 +1,5 @@
-"""The paper's experiments as scenario runs with their targets (issue 7), shortened for
-the suite (stated per test); the full-length runs and their figures are in README.md.
+"""The paper's experiments as scenario runs with their targets, shortened for the suite
+(stated per test); the full-length runs and their figures are in docs/experiments.md.
 
   * kinesthetic slope climbing, 7 deg (diagrams/slope_7deg.yaml), estimator in the
     loop: the paper's timeline compressed (upper body at 0.5 s, base at 1 s, the pull
@@ -13,7 +13,7 @@ the suite (stated per test); the full-length runs and their figures are in READM
     0.25 m up in 6 s, back in 6 s): no fall, the whole robot onto the ramp (base tilt
     >= 15 deg), >= 0.3 m up it, back on the board at the end, the person's pull under
     40 N while the base crosses the foot (the full runs' figures, three climbs across
-    sensor seeds, are in README.md);
+    sensor seeds, are in docs/experiments.md);
   * hand square (diagrams/hand_rectangle.yaml), as the scenario runs (estimator in the
     loop, sensor noise and biases on): the first two sides (1 s + 6 s): RMS <= 1 mm,
     max <= 3 mm (issue targets), the hand measured in the true state;
@@ -24,7 +24,7 @@ the suite (stated per test); the full-length runs and their figures are in READM
     7 deg climb, one climb (the target 0.973 m ahead, 0.256 m up in 6 s): no fall, the
     whole robot onto the ramp (tilt >= 15.5 deg), climbed >= 0.45 m, slip under 5 % of
     the time (the CoM error is printed, not asserted: at 16.5 deg its static floor with
-    the hand held is over the 3 cm target, README.md);
+    the hand held is over the 3 cm target, docs/experiments.md);
   * balance on the tilting platform, 6 deg forward and 9 deg backward (the largest
     tilts at which the CoM can be held over the centroid; diagrams/balance_tilt.yaml
     and balance_tilt_no_com.yaml), estimator in the loop, the first 17 s (the swing
@@ -72,19 +72,16 @@ def test_slope_16deg_one_climb_up_and_back_down_across_the_foot():
     """One compressed climb of the file as it is, up and back down (the person's
     target 0.975 m ahead and 0.25 m up in 6 s, back in 6 s, then held): the whole robot
     gets onto the ramp (base tilt over 15 deg) and up it, and comes back down across
-    the ramp's foot onto the board without a fall. The way down is where every full
-    run fell before session 16: the rear wheels stopped dead in the corner, the person
-    pulled up to 170 N and the base tilted back to 18 deg. So: while the base is over
-    the foot the person's pull is over 40 N for at most 0.2 s in all (a stall holds it
-    there for seconds). Measured, session 16, with the 8 cm corner band: under 6 N in
-    the full runs; session 19, the creep counted and a 5 mm band: 18.1 N here on
-    Python 3.11, and on 3.12 a spike of 176 N as the rear wheels dropped onto the board
-    (the person's damper: the hand jolts), which the full runs show too (over 60 N for
-    0.05-0.19 s).
-    Session 21: the QP's least load 70 N; with all three wheels on the ramp the
-    plant's front wheel (which the model holds at the least load up the ramp) carries
-    at least half of it 95 % of the time (full runs: 5th percentile 43-44 N; 24-26 N
-    with 50 N, where it lifted for up to 1 s at the foot coming down)."""
+    the ramp's foot onto the board without a fall. The way down is where the climb
+    fails when the corner goes wrong: the rear wheels stop dead in the corner, the
+    person pulls up to 170 N and the base tilts back to 18 deg. So: while the base is
+    over the foot the person's pull is over 40 N for at most 0.2 s in all (a stall
+    holds it there for seconds; a short spike as the rear wheels drop onto the board,
+    the person's damper jolting the hand, is allowed: the full runs show those too).
+    And with all three wheels on the ramp the plant's front wheel (which the QP holds
+    at the least load in the model up the ramp) carries at least half of the least
+    load 95 % of the time: with 70 N it does, with 50 N it fails, and there the front
+    wheel lifts at the foot coming down (docs/experiments.md)."""
     import numpy as np
     from dreamer_drake.scenario.metrics_probe import SIGNALS
     s = scenario("slope_16deg", [

@@ -1,4 +1,4 @@
-"""Posture convergence (docs/design.md section 4, issue 3 "Verify"): the paper's dynamically
+"""Posture convergence (docs/design.md section 4): the paper's dynamically
 weighted posture law reaches the minimum posture energy the higher tasks allow.
 
 Configuration: the kinesthetic skill CoM > hand-base > base damping > posture with the
@@ -147,7 +147,7 @@ def test_weighted_law_reaches_the_minimum_posture_energy(model, minimum, weighte
 
 
 def test_weighted_law_without_derivative_terms_reaches_it_too(model, minimum):
-    """DESIGN.md: dropping the U_r derivative terms ('weighted_static') has the same
+    """docs/design.md section 4: dropping the U_r derivative terms ('weighted_static') has the same
     rest points; measured: the same E* (1e-8 after 4 s), settling a little slower."""
     q, v, _ = run_on_model(model, "weighted_static", 4.0)
     vi = model.indices.v_indices(UPPER_BODY_JOINTS)

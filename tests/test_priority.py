@@ -1,5 +1,5 @@
 """Strict priority and linearization of the prioritized whole-body controller
-(docs/design.md section 4, issue 3 "Verify"), on the control model's own constrained
+(docs/design.md section 4), on the control model's own constrained
 dynamics.
 
 States: the upper-body joints uniform within their limits (thorax = hip, the wire),

@@ -1,4 +1,4 @@
-"""The HTML replay in a real browser (issue 5 "Verify"): `dreamer-drake simulate
+"""The HTML replay in a real browser: `dreamer-drake simulate
 SCENARIO --duration 0.3 --html replay.html` writes a self-contained page; headless
 Chromium opens it from a file:// URL (no server: the simulate process has exited) and
   * its scene tree holds the robot's bodies, the terrain (floor, ramp, flat board) and

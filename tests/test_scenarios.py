@@ -1,4 +1,4 @@
-"""Scenarios (issue 5 "Verify"):
+"""Scenarios:
   * every diagrams/*.yaml loads, its skills build, and it runs for 1 s of simulated time
     without error: no fall, finite torques, the controller's status valid at the end,
     and a metrics dict with every key of the issue (the ramp distance where there is a

@@ -1,4 +1,4 @@
-"""`dreamer-drake simulate` (issue 5 "Verify": bad input; deliverable 4, end to end).
+"""`dreamer-drake simulate`: bad input, and a run end to end.
 
 Bad input fails before simulating, exit code 2, with a one-line message that names the
 file, the field and the allowed values: an unknown key (top level or in a section), a

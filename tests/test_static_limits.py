@@ -1,6 +1,6 @@
 """The model's static limits on a tilted plane (dreamer_drake/analysis/tilt_limits.py):
 the smallest CoM - support centroid distance a posture within the joint limits reaches
-(the CoM task's error on a ramp, issue 7's "CoM error at most 3 cm"), checked against
+(the CoM task's error on a ramp, against the target "CoM error at most 3 cm"), checked against
 random postures (the optimizer's answer must not be beaten) and against the plane's
 geometry (0 on level ground; growing with the slope; holding the hand can only make it
 larger)."""
@@ -71,8 +71,8 @@ def test_min_centroid_offset_across_slopes(model):
     assert free[0.0] <= free[7.0] + 1e-6 and free[7.0] <= free[16.0]
     for a in held:
         assert held[a] >= free[a] - 1e-6
-    # The finding reported in README.md: on the 16 deg ramp no posture brings the CoM
-    # within the issue's 3 cm of the centroid.
+    # The finding reported in docs/experiments.md: on the 16 deg ramp no posture brings
+    # the CoM within the target's 3 cm of the centroid.
     assert free[16.0] > 0.03
 
 
@@ -176,7 +176,7 @@ def test_tipping_limit_with_the_hand_held(model):
 
 
 def test_front_wheel_load_on_the_ramp(model):
-    """The figure README.md reports for the climbs: in the posture nearest the CoM goal
+    """The figure docs/experiments.md reports for the climbs: in the posture nearest the CoM goal
     with the hand held, the front wheel's share of the weight falls with the slope (a
     person's pull or its release at the hand moves the load between the wheels)."""
     shares = {}

@@ -140,8 +140,8 @@ def test_true_normals_switch_where_the_rollers_first_touch_the_ramp(slope):
     (the base level on the board, the wheels turned through one roller spacing, the
     closest angle kept), not from the formula. Within 0.3 mm for the front wheel
     (rolling sideways) and the rear ones (at 30 deg to the rise). The plain-disk
-    formula (the estimator's map) is within 2 mm of it; the pre-session-7 formula was
-    ~1 cm early."""
+    formula (the estimator's map) is within 2 mm of it; a sphere `lead` ahead at height
+    `radius`, the simpler formula, is ~1 cm early."""
     from dreamer_drake.model.robot_indices import WHEEL_JOINTS
     from dreamer_drake.robot.simulated_robot import SimulatedRobot
     from pydrake.math import RigidTransform

@@ -1,7 +1,7 @@
 """How fast the simulated robot slides down a ramp while its wheels are held still.
 
 Why: on the 16 deg climbs the estimate of the base ended 5.5 cm up the ramp from the
-truth by the time the rear wheels came back to the ramp's foot (session 17), and the
+truth by the time the rear wheels came back to the ramp's foot, and the
 corner rule there (estimator.corner_band) is only as good as that position. The wheel
 odometry cannot see a slide of the wheels over the ground. This measures it on the
 simulated plant alone: the robot stands on the ramp, the upper body in the slope
@@ -10,9 +10,8 @@ the base's drift along x is taken between `settle` and `duration` seconds, with 
 wheels' own rim travel (radius times the angle change) beside it: a drift much larger
 than the rim travel is the contact sliding, not the wheels rolling.
 
-Measured (session 17, Drake 1.51.1, 16 deg, 1 ms step): 12.3 mm/s down the ramp with
-the rims moving under 0.15 mm/s; with a 0.5 ms step 6.3 mm/s. The slide scales with the
-time step, the signature of SAP's regularized friction (its slip velocity is the
+The slide scales with sin(slope) and with the time step (figures in
+docs/experiments.md and tests/test_omni_wheels.py), the signature of SAP's regularized friction (its slip velocity is the
 regularization times the friction impulse, which is force times step) on the light
 roller bodies, not of a friction limit: the ramp asks for a friction coefficient of 0.29
 against the terrain's 0.8. The real robot is not expected to creep like this.
@@ -20,13 +19,11 @@ against the terrain's 0.8. The real robot is not expected to creep like this.
 The creep coefficient (estimator.rolling_creep): per wheel, the slip of its contact
 along its rolling direction (the constraint model's rolling row times the true
 velocity, which is zero for rolling) over its traction (measured torque over radius),
-averaged over the window: k = -slip R / tau. Measured (session 18, this 2-core machine,
-Drake 1.51.1): held still, 1.0e-4 m/s per N on each loaded wheel at 1 ms, on 7 and 16
-deg, 0.50e-4 at 0.5 ms; driven along the 16 deg ramp (--speed) it is lower and depends
-on the direction: 0.80 / 0.98e-4 up at 0.1 / 0.2 m/s, 0.68 / 0.72e-4 down. A linear
-slip law is this creep's first approximation, within about 25 % while driving; the
-session-18 runs of the 16 deg climb took 0.8e-4, the mean of the four driven figures
-(README.md; no scenario file sets it yet).
+averaged over the window: k = -slip R / tau. Held still it is the same on 7 and 16
+deg; driven along the ramp (--speed) it is lower and depends on the direction. A linear
+slip law is this creep's first approximation, within about 25 % while driving;
+slope_16deg.yaml and slope_max.yaml use 0.8e-4, the mean of the driven fits
+(docs/experiments.md, "Slope climbing at 16 deg").
 
     python -m dreamer_drake.analysis.ramp_creep [--slope DEG] [--time-step S]
         [--speed M/S ...] [--duration S]

@@ -1,4 +1,4 @@
-"""Static tipping limits of the control model on a tilted support plane (issue 7).
+"""Static tipping limits of the control model on a tilted support plane.
 
 The robot stands on a plane tilted by alpha; d (unit, in the base's xy plane) is the
 downhill direction seen from the base. The CoM's projection along gravity onto the
@@ -276,7 +276,7 @@ def balance_posture(model, direction_deg: float, nominal, margin=0.0, restarts=8
     d / c_z) under the lateral equality (SLSQP, nominal and random starts). The tilt
     balance skill holds this posture as its posture goal (diagrams/balance_tilt.yaml):
     the CoM level alone, from the nominal posture, does not find it (the arm raised
-    and stretched; measured on the platform, README.md)."""
+    and stretched; docs/experiments.md, "Balance on a tilting platform")."""
     space = _PostureSpace(model)
     centroid = space.triangle.mean(axis=0)
     d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])

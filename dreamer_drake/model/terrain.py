@@ -171,8 +171,7 @@ class Terrain:
         that wheel to roll on along the board into the ramp (measured: a rear wheel
         stuck against the foot on a 10 deg climb). Checked against SceneGraph's
         distances between the simulated rollers and the ramp
-        (tests/test_terrain_options.py). Until session 7 the rollers' circle was
-        taken as a sphere `lead` ahead at height `radius`: ~1 cm early.
+        (tests/test_terrain_options.py; within 0.3 mm).
 
         A wheel `leaving` the ramp (coming down: the caller decides, e.g. the
         estimator from the wheel's velocity, corner_motion()) within corner_band (m)
@@ -180,32 +179,26 @@ class Terrain:
         the corner it touches both, and its way on is along the board. With
         the ramp's normal there a controller plans it to roll on down the ramp, into
         the board, and forbids the board's way out (the constraint is bilateral): the
-        16 deg climbs' rear wheels stopped 4 mm past the first touch on the way down
-        (session 14), the model's front-wheel load 55 N over the plant's. A band
+        rear wheels stop in the corner on the way down. A band
         reaching past the foot gives the board's normal over the ramp too: the caller's
         position may be that far up the ramp from the wheel's (an estimate's drift).
 
         sink (m): how far the wheel, compressed under its load, sits lower on the board
         than a rigid one; it touches the ramp sink / tan(a) earlier (4.2 mm for 1.2 mm
-        at 16 deg). Without it a climbing rear wheel of the simulated robot, already
-        wedged in the corner (touching the board with 123-168 N and the ramp), was
-        still given the board's normal: the model planned it on along the board into
-        the ramp and the base stalled there (session 15). Coming down, the sink works
+        at 16 deg). Without it a climbing rear wheel already wedged in the corner
+        (touching the board and the ramp) still gets the board's normal: the model
+        plans it on along the board into the ramp and the base stalls. Coming down, the sink works
         the other way: the wheel sits sink into the ramp and meets the board
         sink (1 + cos a) / sin a further up than a climbing one meets the ramp (8.5 mm
-        for 1.2 mm at 16 deg), so the band is measured from there (_leaving_touch).
-        From the climbing first touch instead, a 5 mm band gave the board's normal
-        3.5 mm after the rear wheels met the board: they stalled in the corner on
-        every way down, and in 3 of 8 runs the base tilted back and fell (session
-        19).
+        for 1.2 mm at 16 deg), so the band is measured from there (_leaving_touch);
+        measured from the climbing first touch, a 5 mm band flips after the rear
+        wheels have met the board and they stall in the corner.
 
         A wheel `arriving` (climbing) within corner_band before its first touch is
         taken to roll on the ramp, for the same reason the other way: with the board's
         normal in the corner a controller plans it on along the board into the ramp.
-        The band covers the caller's position error: on a 16 deg climb a rear wheel,
-        4.4 mm behind its estimate's yaw error, stood wedged in the corner for 2 s with
-        its estimate 2.4 mm short of the first touch, the person pulling 65 N
-        (session 19)."""
+        The band covers the caller's position error (a few mm of the estimate's yaw
+        error at the rear wheels; docs/experiments.md, "Slope climbing at 16 deg")."""
         a = self.ramp_angle()
         if a > 0 and abs(y) <= 0.5 * self.config.ramp_width:
             start = self._first_touch(radius, lead, rolling_x, sink)

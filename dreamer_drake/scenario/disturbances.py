@@ -17,9 +17,8 @@ from pydrake.trajectories import PiecewisePolynomial
 class PersonConfig:
     # A person holding the hand: F = k (target - p_hand) + c (v_target - v_hand), capped
     # at max_force. The damping acts on the hand's velocity relative to the target's: a
-    # person walking the robot up a ramp moves their hand with the target (until session
-    # 8 it damped the hand's world velocity, holding the robot back by c v, 15 N at 0.25
-    # m/s, all the way up).
+    # person walking the robot up a ramp moves their hand with the target (a damper on
+    # the hand's world velocity would hold the robot back by c v all the way up).
     enabled: bool = False
     stiffness: float = 300.0  # N/m
     damping: float = 40.0  # N s/m

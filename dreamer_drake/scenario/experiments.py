@@ -1,4 +1,4 @@
-"""The paper's experiments at full length (issue 7): every scenario of the results
+"""The paper's experiments at full length: every scenario of the README's results
 table run as its file says, its metrics written as JSON and its paper-style plot as
 PNG, a summary printed. `dreamer-drake benchmark --experiments DIR [--jobs N]`.
 

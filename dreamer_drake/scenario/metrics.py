@@ -1,4 +1,4 @@
-"""Scenario metrics (issue 5 keys) from the probe's logged true signals."""
+"""Scenario metrics from the probe's logged true signals."""
 
 import math
 
@@ -17,7 +17,7 @@ def _max(x):
     return float(np.max(x)) if x.size else None
 
 
-RETURN_BAND_M = 0.005  # "back" = the hand within 5 mm of its goal (issue 7)
+RETURN_BAND_M = 0.005  # "back" = the hand within 5 mm of its goal
 RESPONSE_WINDOW_S = 1.5  # a push's response is looked at until this long after it
 
 

@@ -20,8 +20,8 @@ observer): v_goal = sat(force_gain dz(F_xy)), F the person's force estimated at 
 hand (TickData.hand_force), dz a dead band of force_deadband (N). Why: on a steep ramp
 the CoM level above uses the arm too; at 16 deg it held the hand 19 cm ahead of its
 rest point while the person pulled with 3 N, and the displacement law read that as a
-pull and asked the base for its full 0.35 m/s up the ramp on the way down (measured,
-session 16). The force is the person's alone.
+pull and asked the base for its full 0.35 m/s up the ramp on the way down. The force
+is the person's alone.
 
 An optional heading hold (heading_kp > 0) pulls the yaw to the task's goal yaw (the
 third goal value, world frame). Off by default: the pull on the right hand, 0.22 m off

@@ -32,9 +32,9 @@ needs c - O = g (1 - F_z / m g) + ((p_h - O)_xy F_z - (p_h - O)_z F_xy) / m g: a
 person pulling the hand forward with 70 N, 1.2 m above the contacts, moves the CoM
 goal 12 cm back.
 Why: a person's pull a metre up moves the CoP as much as the CoM does; with the
-centroid as the goal the torso leans into the hip's stop against it. Measured
-(README.md): a compressed 16 deg climb got over the ramp's foot with k 0.5 (0.13-0.18
-m, no fall; 0.03 m with k 0); the full-length climbs still fall, no scenario uses it.
+centroid as the goal the torso leans into the hip's stop against it. No scenario uses
+it: the full-length climbs fall with it (docs/experiments.md, "Options no scenario turns
+on").
 The shift is capped at MAX_FORCE_OFFSET.
 """
 
