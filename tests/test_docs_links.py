@@ -66,3 +66,41 @@ def test_readme_is_a_users_page():
     assert len(text.encode()) <= 20_000, len(text.encode())
     # The set-up commands .ci/run and the users rely on.
     assert "pip install -e '.[test]' && python -m pytest -q tests" in text
+
+
+# History lives in git and CHANGELOG.md: no file of the repository refers to the work's
+# sessions or issue numbers. The files below are being rewritten by their owners, who
+# remove them from this set as they drop their last such reference (FIELDS.md is
+# generated from the estimator's and the controller's config comments). A file here
+# that no longer has one is not an error, so their work does not wait on this test.
+PENDING = {
+    "dreamer_drake/controller/contact_force_level.py",
+    "dreamer_drake/controller/inequality_qp.py",
+    "dreamer_drake/controller/joint_limit_guard.py",
+    "dreamer_drake/controller/joint_limit_level.py",
+    "dreamer_drake/estimator/estimator.py",
+    "diagrams/FIELDS.md",
+}
+HISTORY = re.compile(r"\b(sess" r"ions?|iss" r"ues?)[\s#-]+\d+", re.I)
+
+
+def test_no_session_or_issue_numbers():
+    import subprocess
+    import pytest
+    try:
+        files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout")
+    found = []
+    for name in files:
+        if name.startswith("results/") or name == "CHANGELOG.md":
+            continue  # measured data as recorded; the changelog is the history
+        path = ROOT / name
+        if path.suffix not in {".py", ".md", ".yaml", ".yml", ".ipynb", ".toml", ".txt",
+                               ".lcm", ".urdf", ".dot", ""} or not path.is_file():
+            continue
+        hit = HISTORY.search(path.read_text(errors="replace"))
+        if hit and name not in PENDING:
+            found.append(f"{name}: {hit.group(0)!r}")
+    assert not found, "\n".join(found)
