@@ -25,10 +25,10 @@ is the person's alone.
 
 An optional heading hold (heading_kp > 0) pulls the yaw to the task's goal yaw (the
 third goal value, world frame). Off by default: the pull on the right hand, 0.22 m off
-the base's centre line, turns the base (up to 0.4-0.9 rad on the ramp, measured), but
-with heading_kp = 4 the yaw swung as much, the 7 deg true-state climb's CoM error rose
-from 2.1 to 3.1 cm and the estimator run still fell: the model predicts the commanded
-yaw acceleration, the simulated robot, whose hand the person holds, does not follow it.
+the base's centre line, turns the base on a ramp, but a heading hold on this level
+does not stop it (the model predicts the commanded yaw acceleration; the simulated
+robot, whose hand the person holds, does not follow it) and raises the 7 deg climb's
+CoM error; the steep skill holds the heading in a level of its own (base_heading_task).
 """
 
 import math

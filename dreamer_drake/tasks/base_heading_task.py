@@ -1,13 +1,13 @@
 """The base's heading (1): its world yaw, a PD to the goal yaw (rad).
 
-Why a task of its own: placed above the CoM level it takes the base's yaw out of the
-CoM level's reach. With the upper body at its joint limits (the joint-limit level
-saturating the hip and arm), the one motion left that moves the CoM relative to the
-support centroid is the whole robot turning about its vertical axis (it rotates the
-CoM's offset): the CoM level then spun the base (measured on the +-9 deg tilting
-platform: 1.4 rad of yaw, the wheels slipping, a fall at 12.8 s). With this level
-above it the yaw held, but the CoM level then accelerated the base like a cart and it
-ran off the platform (a fall at 12.6 s): in no scenario yet.
+Why a task of its own: a level of its own decides which tasks the yaw gives way to.
+The built-in kinesthetic_steep skill (slope_16deg.yaml, slope_max.yaml) puts it
+between the CoM and the hand: where the inequality QP's friction cones bind, the hand
+gives way rather than the base turning under the hand level's reaction. Placed above
+the CoM level it takes the yaw out of the CoM level's reach, which matters when the
+upper body is at its joint limits and turning the whole robot is the CoM level's last
+way to move the CoM; the CoM level then accelerates the base like a cart instead
+(docs/experiments.md, "Balance on a tilting platform").
 """
 
 import math
