@@ -90,7 +90,7 @@ def _check(args):
     return scenario
 
 
-def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False):
+def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False, clock_rate=1.0):
     """(diagram, parts): ControllerSystem + HardwareInterface + the operator events.
     status_inbox: the statuses queued and delivered one per tick (--clock status)."""
     from pydrake.systems.framework import DiagramBuilder
@@ -106,7 +106,7 @@ def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False):
     controller = b.AddNamedSystem("controller_system", make_controller(
         scenario, model, skills, terrain_map_for(scenario)))
     hw = b.AddNamedSystem("hardware_interface", HardwareInterface(
-        lcm, hw_config, pump_lcm=False, status_inbox=status_inbox))
+        lcm, hw_config, pump_lcm=False, status_inbox=status_inbox, clock_rate=clock_rate))
     b.Connect(hw.GetOutputPort("sensor_bundle"), controller.GetInputPort("sensor_bundle"))
     b.Connect(controller.GetOutputPort("motor_torques"), hw.GetInputPort("motor_torques"))
     events = b.AddNamedSystem("operator_events", OperatorEventSource(
@@ -170,7 +170,7 @@ class _Watch:
             self.cmd_time.append(end - target)
             if end - target > self.budget:
                 self.overruns += 1
-        link = self.hw.GetOutputPort("link_status").Eval(hw_ctx)
+        link = self.hw.GetLinkStatus(self.context)
         if link.watchdog_trips > self._trips_seen:
             self._trips_seen = link.watchdog_trips
             print(f"[controller] t = {t:8.3f} s  WATCHDOG: no valid status for more than "
@@ -201,12 +201,12 @@ class _Watch:
         return True
 
 
-def _wait_first_status(hw, context, timeout, channel, url):
+def _wait_first_status(hw, context, timeout, channel, url, stop):
     from dreamer_drake.hardware.messages import MessageError, decode_status, status_present
     deadline = None if timeout == 0 else time.perf_counter() + timeout
     print(f"[controller] waiting for status on {channel} at {url} ...", file=sys.stderr,
           flush=True)
-    while True:
+    while not stop.requested:
         hw.ReceiveNow(context, timeout_ms=50)
         msg = hw.NewestStatus(context)
         if status_present(msg):
@@ -217,17 +217,20 @@ def _wait_first_status(hw, context, timeout, channel, url):
                 pass
         if deadline is not None and time.perf_counter() > deadline:
             return None
+    return None
 
 
 def main(args) -> int:
     scenario = _check(args)
+    from dreamer_drake.hardware.realtime import StopRequest
+    stop = StopRequest()  # from here on a signal ends the run cleanly
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
 
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     from dreamer_drake.hardware.loopback import hardware_config_for
     from dreamer_drake.hardware.realtime import (
-        PacedLoop, StatusSchedule, WallSchedule, install_stop_handlers, limit_blas_threads,
+        PacedLoop, StatusSchedule, WallSchedule, limit_blas_threads,
         quiet_garbage_collector,
         summary_us)
     limit_blas_threads(1)
@@ -249,14 +252,27 @@ def main(args) -> int:
         meshcat = Meshcat()
         print(f"Meshcat (operator buttons): {meshcat.web_url()}", flush=True)
     diagram, parts = build(scenario, lcm, hw_config, meshcat,
-                           status_inbox=args.clock == "status")
+                           status_inbox=args.clock == "status", clock_rate=args.realtime_rate)
     hw = parts["hw"]
     context = diagram.CreateDefaultContext()
     simulator = Simulator(diagram, context)
     watch = _Watch(hw, context, hw_config, quiet=args.quiet)
     hw.SubscribeStatus(watch.OnStatus)
     simulator.Initialize()
-    first = _wait_first_status(hw, context, args.wait_timeout, hw_config.status_channel, url)
+    first = _wait_first_status(hw, context, args.wait_timeout, hw_config.status_channel, url,
+                               stop)
+    if first is None and stop.requested:
+        for k in range(3):
+            hw.PublishCommand(hw.DampCommand(0.0, 1 + k))
+        print("[controller] stopped before the first status: sent DAMP", file=sys.stderr)
+        metrics = {"stopped_by": "signal before the first status", "commands": 0,
+                   "rejected_messages": hw.GetLinkStatus(context).rejected_total,
+                   "lcm_url": url, "clock": args.clock}
+        print(json.dumps(metrics, indent=2))
+        if args.metrics_json:
+            with open(args.metrics_json, "w") as f:
+                json.dump(metrics, f, indent=2)
+        return 0
     if first is None:
         print(f"[controller] no valid status on {hw_config.status_channel} at {url} within "
               f"{args.wait_timeout:g} s", file=sys.stderr)
@@ -274,6 +290,14 @@ def main(args) -> int:
                                   time_offset=first.utime * 1e-6)
         schedule.OnStatus(first.utime, time.perf_counter())
         watch.schedule = schedule
+
+        def on_restart(sequence, utime):
+            # The robot restarted: its clock starts again; the controller's goes on.
+            schedule.Rebase(utime, time.perf_counter())
+            print(f"[controller] t = {context.get_time():8.3f} s  ROBOT RESTARTED (status "
+                  f"sequence {sequence}, stamp {utime * 1e-6:.3f} s): re-synchronised",
+                  file=sys.stderr, flush=True)
+        hw.inbox.AddRestartHandler(on_restart)
     else:
         schedule = WallSchedule(rate=args.realtime_rate)
     before_tick = None
@@ -284,7 +308,7 @@ def main(args) -> int:
     loop = PacedLoop(simulator, hw, hw_config.status_period, schedule=schedule,
                      publish_offset=hw_config.publish_offset, on_tick=watch.OnTick,
                      before_tick=before_tick)
-    install_stop_handlers(loop)
+    stop.Attach(loop)
     quiet_garbage_collector()
     try:
         stats = loop.Run(T)
@@ -295,6 +319,9 @@ def main(args) -> int:
         for k in range(3):
             hw.PublishCommand(hw.DampCommand(t_end, last + 1 + k))
             time.sleep(0.001)
+    if stop.requested:
+        print(f"[controller] stopped by signal {stop.signal}: sent DAMP", file=sys.stderr,
+              flush=True)
     link = hw.GetLinkStatus(context)
     lat = summary_us(watch.latency)
     cmd = summary_us(watch.cmd_time)
@@ -305,7 +332,10 @@ def main(args) -> int:
         "rejected_messages": link.rejected_total, "rejected_by_reason": dict(link.rejected),
         "statuses_received": link.received, "statuses_valid": link.valid,
         "statuses_missed": link.missed, "commands": watch.commands,
-        "statuses_undecodable": hw.inbox.undecodable if hw.inbox is not None else None,
+        "statuses_undecodable": (hw.inbox.undecodable if hw.inbox is not None else
+                                 sum(link.rejected.get(r, 0) for r in
+                                     ("bad_fingerprint", "malformed"))),
+        "robot_restarts": link.restarts,
         "statuses_skipped_for_lag": hw.inbox.lag_skips if hw.inbox is not None else None,
         "damp_commands": watch.damp_commands, "trip_times_s": list(link.trip_times),
         "recover_times_s": list(link.recover_times),

@@ -141,12 +141,14 @@ class _Watch:
         self.roundtrip = []
         self.window = []
         self.latest_command = None
+        self.first_command = None
         self.counting = False
         self.schedule = None  # a LeadSchedule to feed
         self.quiet = quiet
         self.print_every = print_every
         self._next_print = time.perf_counter() + print_every
         self._transitions_seen = 0
+        self._valid_seen = 0
 
     def OnCommand(self, data: bytes) -> None:
         try:
@@ -154,9 +156,7 @@ class _Watch:
             now = time.perf_counter()
             self.latest_command = data
             if self.counting:
-                utime, _, status_seq = peek_command(data)
-                if self.schedule is not None:
-                    self.schedule.OnCommand(utime, now)
+                _, _, status_seq = peek_command(data)
                 sent = self.published.get(status_seq)
                 if sent is not None:
                     self.roundtrip.append(now - sent)
@@ -169,6 +169,10 @@ class _Watch:
         enc_ctx = r.encoder.GetMyContextFromRoot(self.context)
         self.published.put(r.encoder.SequenceAt(enc_ctx, t + r.config.publish_offset), end)
         link = r.GetLinkStatus(self.context)
+        if link.valid != self._valid_seen and self.schedule is not None:
+            # Paced by the commands the motor server accepted (a forged stamp is not).
+            self._valid_seen = link.valid
+            self.schedule.OnCommand(link.order.utime, end)
         if len(link.transitions) > self._transitions_seen:
             for tr in link.transitions[self._transitions_seen:]:
                 print(f"[robot-sim] t = {tr[0]:8.3f} s  motors {tr[1]} -> {tr[2]}  ({tr[3]})",
@@ -186,11 +190,15 @@ class _Watch:
         return True
 
 
-def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url):
+def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, stop):
     """Publishes the initial sample every plant period until a valid MODE_RUN command
-    arrives; returns the number of statuses published (None on timeout)."""
+    (within the motors' limits) arrives; returns the number of statuses published
+    (None on timeout)."""
+    from dreamer_drake.hardware.guard import received
+    from dreamer_drake.hardware.hardware_interface import handle_drake_lcm
     from dreamer_drake.hardware.lcmtypes import MODE_RUN, dreamer_command_t
     from dreamer_drake.hardware.messages import MessageError, decode_command
+    from dreamer_drake.hardware.simulated_robot_lcm import torque_limit_error
     c = robot_lcm.config
     print(f"[robot-sim] waiting for commands on {c.command_channel} at {url} (publishing "
           f"{c.status_channel}) ...", file=sys.stderr, flush=True)
@@ -198,27 +206,32 @@ def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url):
     period = robot_lcm.sample_period
     seq = 0
     next_pub = time.perf_counter()
-    while True:
+    while not stop.requested:
         now = time.perf_counter()
         if now >= next_pub:
             seq += 1
             robot_lcm.PublishStatusNow(context, seq)
             next_pub = max(next_pub + period, now)
-        lcm.HandleSubscriptions(max(1, int(1000 * (next_pub - time.perf_counter()))))
+        handle_drake_lcm(lcm, max(1, int(1000 * (next_pub - time.perf_counter()))))
         if watch.latest_command is not None:
+            data, watch.latest_command = watch.latest_command, None
+            msg = received(dreamer_command_t, data)
             try:
-                msg = dreamer_command_t.decode(watch.latest_command)
-                mode, _ = decode_command(msg)
-                if mode == MODE_RUN:
-                    return seq
-            except (MessageError, ValueError):
-                pass
+                mode, tau = decode_command(msg)
+            except MessageError:
+                continue
+            if mode == MODE_RUN and torque_limit_error(tau, limits) is None:
+                watch.first_command = data
+                return seq
         if deadline is not None and time.perf_counter() > deadline:
             return None
+    return None
 
 
 def main(args) -> int:
     scenario = _check(args)
+    from dreamer_drake.hardware.realtime import StopRequest
+    stop = StopRequest()  # from here on a signal ends the run cleanly
     from pydrake.common.value import AbstractValue
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
@@ -228,7 +241,7 @@ def main(args) -> int:
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     from dreamer_drake.hardware.loopback import set_standing
     from dreamer_drake.hardware.realtime import (
-        LeadSchedule, PacedLoop, install_stop_handlers, limit_blas_threads,
+        LeadSchedule, PacedLoop, limit_blas_threads,
         quiet_garbage_collector, summary_us)
     from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig
     from dreamer_drake.scenario.metrics import compute_metrics
@@ -263,7 +276,17 @@ def main(args) -> int:
     watch = _Watch(robot_lcm, context, quiet=args.quiet)
     lcm.Subscribe(link_config.command_channel, watch.OnCommand)
     simulator.Initialize()
-    frozen = _wait_first_command(robot_lcm, context, watch, lcm, args.wait_timeout, url)
+    frozen = _wait_first_command(robot_lcm, context, watch, lcm, args.wait_timeout, url,
+                                 parts["model"].indices.effort_limits, stop)
+    if frozen is None and stop.requested:
+        print("[robot-sim] stopped before the first command (motors off)", file=sys.stderr)
+        metrics = {"stopped_by": "signal before the first command", "lcm_url": url,
+                   "motor_mode": "waiting"}
+        print(json.dumps(metrics, indent=2))
+        if args.metrics_json:
+            with open(args.metrics_json, "w") as f:
+                json.dump(metrics, f, indent=2)
+        return 0
     if frozen is None:
         print(f"[robot-sim] no valid MODE_RUN command on {link_config.command_channel} at "
               f"{url} within {args.wait_timeout:g} s", file=sys.stderr)
@@ -271,7 +294,7 @@ def main(args) -> int:
     robot_lcm.SetSequenceOffset(context, frozen)
     schedule = LeadSchedule(rate=args.realtime_rate, max_lead=args.max_lead_ms / 1e3)
     from dreamer_drake.hardware.messages import peek_command
-    schedule.OnCommand(peek_command(watch.latest_command)[0], time.perf_counter())
+    schedule.OnCommand(peek_command(watch.first_command)[0], time.perf_counter())
     watch.schedule = schedule
     watch.counting = True
     robot_lcm.ReceiveNow(context)
@@ -282,7 +305,7 @@ def main(args) -> int:
     loop = PacedLoop(simulator, lcm, robot_lcm.plant_period,
                      schedule=schedule,
                      publish_offset=link_config.publish_offset, on_tick=watch.OnTick)
-    install_stop_handlers(loop)
+    stop.Attach(loop)
     quiet_garbage_collector()
     stats = loop.Run(T)
     wall = stats.wall_end - stats.wall_start
@@ -303,6 +326,7 @@ def main(args) -> int:
         "commands_received": link.received, "commands_valid": link.valid,
         "commands_rejected": link.rejected_total, "commands_rejected_by_reason": dict(link.rejected),
         "commands_missed": link.missed, "watchdog_trips": link.watchdog_trips,
+        "controller_restarts": link.restarts,
         "motor_mode": link.mode, "mode_transitions": [list(tr) for tr in link.transitions],
         "last_valid_command_time_s": None if math.isnan(link.last_valid_time)
         else link.last_valid_time,

@@ -12,12 +12,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 
+from dreamer_drake.hardware.guard import GuardedSerializer
 from dreamer_drake.hardware.hardware_interface import (
     HardwareInterface, HardwareInterfaceConfig, StatusDecoder, StatusInbox)
 from dreamer_drake.hardware.lcmtypes import (
     MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
 from dreamer_drake.hardware.messages import STATUS_CHANNEL, command_from_torques, status_from_bundle
 from dreamer_drake.hardware.simulated_robot_lcm import CommandDecoder, RobotLinkConfig
+from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
 
@@ -175,36 +177,50 @@ def test_waiting_for_first_status_sends_damp():
     assert c.commands and all(m.mode == MODE_DAMP for m in c.commands)
 
 
+# The motors' effort limits (N m), from the model.
+LIMITS = ControlModel().indices.effort_limits
+
+
 class RobotSide:
-    """The motor server (CommandDecoder) alone; commands published by hand."""
+    """The motor server (CommandDecoder) alone, behind the guarded subscriber;
+    commands published by hand (or raw bytes), the newest published status sequence
+    fixed by the test."""
 
     def __init__(self, **config):
         self.lcm = DrakeLcm("memq://")
         self.config = RobotLinkConfig(**config)
         b = DiagramBuilder()
         b.AddSystem(LcmInterfaceSystem(self.lcm))
-        sub = b.AddSystem(LcmSubscriberSystem.Make(self.config.command_channel,
-                                                   dreamer_command_t, self.lcm))
-        self.dec = b.AddSystem(CommandDecoder(DT, self.config))
+        sub = b.AddSystem(LcmSubscriberSystem(self.config.command_channel,
+                                              GuardedSerializer(dreamer_command_t), self.lcm))
+        self.dec = b.AddSystem(CommandDecoder(DT, self.config, LIMITS))
         b.Connect(sub.get_output_port(), self.dec.GetInputPort("command"))
         self.diagram = b.Build()
         self.context = self.diagram.CreateDefaultContext()
         self.ctx = self.dec.GetMyMutableContextFromRoot(self.context)
         self.v = np.linspace(1.0, 2.0, N_ACT)
         self.dec.GetInputPort("joint_velocities").FixValue(self.ctx, self.v)
+        self.set_published(1000)
         self.sim = Simulator(self.diagram, self.context)
         self.sim.Initialize()
         self.sim.AdvanceTo(EPS)
         self.seq = 0
 
-    def command(self, mode=MODE_RUN, tau=None, edit=None):
+    def set_published(self, seq):
+        self.dec.GetInputPort("published_sequence").FixValue(self.ctx, [float(seq)])
+
+    def command(self, mode=MODE_RUN, tau=None, edit=None, status_sequence=-1):
         self.seq += 1
         tau = np.full(N_ACT, 3.0) if tau is None else tau
-        msg = command_from_torques(tau, utime=0, sequence=self.seq, status_sequence=-1,
+        msg = command_from_torques(tau, utime=int(self.context.get_time() * 1e6),
+                                   sequence=self.seq, status_sequence=status_sequence,
                                    mode=mode)
         if edit is not None:
             edit(msg)
         self.lcm.Publish(self.config.command_channel, msg.encode())
+
+    def raw(self, data: bytes):
+        self.lcm.Publish(self.config.command_channel, data)
 
     def step(self, n=1):
         for _ in range(n):
@@ -300,9 +316,13 @@ class InboxSide:
     def __init__(self, capacity=1000):
         import lcm
         self.lc = lcm.LCM("memq://")
+        self.now = 0.0  # the inbox's clock (s): a status arrives at its own stamp
         b = DiagramBuilder()
-        self.inbox = b.AddSystem(StatusInbox(self.lc, STATUS_CHANNEL, capacity=capacity))
-        self.decoder = b.AddSystem(StatusDecoder(HardwareInterfaceConfig()))
+        config = HardwareInterfaceConfig()
+        self.inbox = b.AddSystem(StatusInbox(self.lc, STATUS_CHANNEL, capacity=capacity,
+                                             order=config.StatusOrderLimits(),
+                                             clock=lambda: self.now))
+        self.decoder = b.AddSystem(StatusDecoder(config, order_checks=False))
         b.Connect(self.inbox.get_output_port(), self.decoder.GetInputPort("status"))
         self.diagram = b.Build()
         self.context = self.diagram.CreateDefaultContext()
@@ -310,10 +330,13 @@ class InboxSide:
         self.sim.Initialize()
         self.sim.AdvanceTo(EPS)
 
-    def publish(self, k, data=None):
+    def publish(self, k, data=None, utime=None):
         if data is None:
-            data = status_from_bundle(good(k), utime=k * 1000, sequence=k).encode()
+            utime = k * 1000 if utime is None else utime
+            data = status_from_bundle(good(k), utime=utime, sequence=k).encode()
+            self.now = max(self.now, k * 1e-3)
         self.lc.publish(STATUS_CHANNEL, data)
+        self.inbox.Pump()  # arrives now
 
     def tick(self, utime_max):
         """Delivers, then runs the decoder's next tick; returns (delivered, bundle)."""
@@ -414,3 +437,222 @@ def test_status_inbox_refuses_bad_setup():
         StatusInbox("udpm://239.255.76.67:7667?ttl=0", STATUS_CHANNEL, capacity=0)
     with pytest.raises(ValueError, match="pump_lcm=False"):
         HardwareInterface(DrakeLcm("memq://"), status_inbox=True)
+
+
+def test_motor_server_rejects_malformed_packets():
+    """Each malformed form is rejected and counted by reason; nothing raises out of
+    the subscriber and the last valid command stays applied."""
+    r = RobotSide()
+    r.command(MODE_RUN, np.full(N_ACT, 2.0))
+    r.step()
+    good = command_from_torques(np.full(N_ACT, 1.0), utime=2000, sequence=99,
+                                status_sequence=-1, mode=MODE_RUN).encode()
+    # A count of 13 over the 12 names and torques of a good command.
+    counted = bytearray(good)
+    counted[33:37] = (13).to_bytes(4, "big")
+    forms = {
+        "wrong fingerprint": (b"\x00" * 8 + good[8:], "bad_fingerprint"),
+        "a status": (status_from_bundle(np.zeros(SENSOR_BUNDLE_SIZE), utime=1,
+                                        sequence=1).encode(), "bad_fingerprint"),
+        "half length": (good[:len(good) // 2], "malformed"),
+        "12 bytes": (good[:12], "malformed"),
+        "300 random bytes": (np.random.default_rng(0).bytes(300), "bad_fingerprint"),
+        "count 13": (bytes(counted), "malformed"),
+        "trailing bytes": (good + b"\x01\x02", "malformed"),
+        "empty": (b"", "malformed"),
+    }
+    expected = {}
+    for name, (data, reason) in forms.items():
+        r.raw(data)
+        r.step()
+        expected[reason] = expected.get(reason, 0) + 1
+        link = r.link()
+        assert link.rejected == expected, name
+        assert link.mode == "run", name
+        np.testing.assert_array_equal(r.torques(), 2.0)
+    assert link.valid == 1 and link.received == 1 + len(forms)
+    assert link.last_reject.startswith("malformed: 0 bytes")  # the empty one, named
+
+
+def test_motor_server_enforces_limits_and_order():
+    r = RobotSide()
+    r.set_published(10)
+    r.command(MODE_RUN, np.full(N_ACT, 1.0), status_sequence=9)
+    r.step()
+    np.testing.assert_array_equal(r.torques(), 1.0)
+    cases = []
+
+    def over(k, factor):
+        tau = np.full(N_ACT, 1.0)
+        tau[k] = factor * LIMITS[k]
+        return tau
+    # Each motor over its own limit (the model's effort limits), in either direction.
+    for k in range(N_ACT):
+        cases.append(("over_limit", dict(tau=over(k, -1.01 if k % 2 else 1.01))))
+    cases.append(("over_limit", dict(tau=np.full(N_ACT, 1e6), mode=MODE_DAMP)))
+    cases.append(("unknown_status", dict(status_sequence=11)))  # never published
+    cases.append(("unknown_status", dict(status_sequence=-100000)))
+    cases.append(("unknown_status", dict(status_sequence=int(1e9))))
+    cases.append(("stale_status", dict(status_sequence=399)))  # 101 ms old at 500
+    for reason, kw in cases:
+        r.set_published(500 if reason == "stale_status" else 10)
+        r.command(**kw)
+        r.step()
+        assert r.link().rejected.get(reason), (reason, kw)
+        np.testing.assert_array_equal(r.torques(), 1.0)
+    # At the limit exactly: accepted.
+    r.set_published(500)
+    r.command(MODE_RUN, LIMITS.copy(), status_sequence=450)
+    r.step()
+    np.testing.assert_array_equal(r.torques(), LIMITS)
+    # Sequences: an older one, one far back, one far ahead; then the next one is fine.
+    # (A repeat of the newest one is the message the subscriber holds: not new.)
+    for seq, reason in ((r.seq - 1, "old_sequence"), (-1000000, "old_sequence"),
+                        (r.seq + 10 ** 6, "sequence_jump")):
+        def edit(msg, seq=seq):
+            msg.sequence = seq
+        before = r.link().rejected.get(reason, 0)
+        r.seq -= 1
+        r.command(MODE_RUN, np.full(N_ACT, 5.0), status_sequence=450, edit=edit)
+        r.step()
+        assert r.link().rejected.get(reason, 0) == before + 1, reason
+        np.testing.assert_array_equal(r.torques(), LIMITS)
+    r.command(MODE_RUN, np.full(N_ACT, 0.5), status_sequence=499)
+    r.step()
+    np.testing.assert_array_equal(r.torques(), 0.5)
+    link = r.link()
+    assert link.valid == 3 and link.rejected_total == len(cases) + 3
+    assert link.mode == "run"
+
+
+def test_motor_server_stamps_ahead_are_rejected():
+    r = RobotSide()
+    r.command(MODE_RUN, np.full(N_ACT, 1.0))
+    r.step()
+
+    def ahead(msg):
+        msg.utime += 1000 * 1000000
+    r.command(MODE_RUN, np.full(N_ACT, 2.0), edit=ahead)
+    r.step()
+    assert r.link().rejected == {"time_jump": 1}
+    np.testing.assert_array_equal(r.torques(), 1.0)
+    r.command(MODE_RUN, np.full(N_ACT, 3.0))
+    r.step()
+    np.testing.assert_array_equal(r.torques(), 3.0)
+
+
+def _raw_status_forms():
+    good_status = status_from_bundle(good(1), utime=5000, sequence=5).encode()
+    counted = bytearray(good_status)
+    counted[24:28] = (14).to_bytes(4, "big")  # num_joints 14 over 13 names
+    return {
+        "wrong fingerprint": (b"\xff" * 8 + good_status[8:], "bad_fingerprint"),
+        "a command": (command_from_torques(np.zeros(N_ACT), utime=1, sequence=1,
+                                           status_sequence=-1, mode=MODE_RUN).encode(),
+                      "bad_fingerprint"),
+        "half length": (good_status[:len(good_status) // 2], "malformed"),
+        "12 bytes": (good_status[:12], "malformed"),
+        "300 random bytes": (np.random.default_rng(1).bytes(300), "bad_fingerprint"),
+        "count 14": (bytes(counted), "malformed"),
+        "trailing bytes": (good_status + b"\x00", "malformed"),
+    }
+
+
+def test_status_malformed_packets_are_rejections():
+    c = ControllerSide()
+    c.publish(good(1))
+    c.step()
+    expected = {}
+    for name, (data, reason) in _raw_status_forms().items():
+        c.lcm.Publish(c.config.status_channel, data)
+        c.lcm.HandleSubscriptions(0)
+        c.step()
+        expected[reason] = expected.get(reason, 0) + 1
+        assert c.link().rejected == expected, name
+        np.testing.assert_array_equal(c.bundle(), good(1))
+    c.publish(good(2))
+    c.step()
+    np.testing.assert_array_equal(c.bundle(), good(2))
+    link = c.link()
+    assert link.state == "ok" and link.valid == 2 and link.missed == 0
+
+
+def test_forged_statuses_cannot_move_the_decoder():
+    c = ControllerSide()
+    for _ in range(5):
+        c.publish(good(c.seq + 1))
+        c.step()
+    forged = (("time_jump", dict(utime=1000 * 1000000)),  # stamped +1000 s
+              ("sequence_jump", dict(sequence=10 ** 9)),
+              ("time_backwards", dict(utime=-1000 * 1000000)))
+    for reason, fields in forged:
+        def edit(msg, fields=fields):
+            msg.sequence = c.seq + 1
+            for k, v in fields.items():
+                setattr(msg, k, v)
+        c.publish(good(99), seq=c.seq, edit=edit)
+        c.step()
+        assert c.link().rejected.get(reason) == 1, reason
+        np.testing.assert_array_equal(c.bundle(), good(5))
+    for _ in range(3):
+        c.publish(good(c.seq + 1))
+        c.step()
+        np.testing.assert_array_equal(c.bundle(), good(c.seq))
+    link = c.link()
+    assert link.valid == 8 and link.state == "ok" and link.missed == 0
+    assert link.last_valid_utime == 8000
+
+
+def test_robot_restart_is_recognised():
+    c = ControllerSide(watchdog_timeout=0.003)
+    for _ in range(20):
+        c.publish(good(c.seq + 1))
+        c.step()
+    # The robot restarts: sequence and stamps from the beginning again.
+    restart_t = c.context.get_time()
+    seen = []
+    for k in range(1, 9):
+        c.publish(good(100 + k), seq=k, edit=lambda m, k=k: setattr(m, "utime", k * 1000))
+        c.step()
+        link = c.link()
+        seen.append((link.state, link.restarts))
+    # Rejected (old_sequence) until the fifth status of the new stream, damping
+    # meanwhile (the watchdog, 3 ms here); then the new stream is the stream.
+    assert link.rejected == {"old_sequence": 4}
+    assert [r for _, r in seen] == [0, 0, 0, 0, 1, 1, 1, 1]
+    assert "stale" in [s for s, _ in seen[:4]] and seen[-1][0] == "ok"
+    assert link.restart_times[0] - restart_t <= 5 * DT + 1e-9
+    np.testing.assert_array_equal(c.bundle(), good(108))
+    assert any(m.mode == MODE_DAMP for m in c.commands[-8:])
+    assert c.commands[-1].mode == MODE_RUN
+
+
+def test_status_inbox_checks_on_arrival():
+    side = InboxSide()
+    arrived = []
+    restarts = []
+    side.inbox.AddObserver(arrived.append)
+    side.inbox.AddRestartHandler(lambda seq, utime: restarts.append((seq, utime)))
+    side.publish(1)
+    side.publish(2)
+    # 100 statuses stamped +1000 s: none queued, none seen by the schedule's observer.
+    for k in range(3, 103):
+        side.publish(k, utime=k * 1000 + 1000 * 1000000)
+    for data, _ in _raw_status_forms().values():
+        side.publish(None, data=data)
+    assert side.inbox.queued() == 2 and len(arrived) == 2
+    assert side.inbox.rejected == {"time_jump": 100, "bad_fingerprint": 3, "malformed": 4}
+    assert side.tick(1500) == (True, 1.0)
+    assert side.tick(2500) == (True, 2.0)
+    side.publish(103)  # the next valid status is not blocked
+    assert side.tick(103500) == (True, 103.0)
+    # A restart: the new stream is delivered from its fifth status on.
+    side.now += 0.001
+    for k in range(1, 8):
+        side.now += 0.001
+        side.lc.publish(STATUS_CHANNEL, status_from_bundle(
+            good(200 + k), utime=k * 1000, sequence=k).encode())
+        side.inbox.Pump()
+    assert restarts == [(5, 5000)] and side.inbox.restarts == 1
+    assert side.inbox.rejected["old_sequence"] == 4
+    assert side.tick(7500) == (True, 207.0)

@@ -47,3 +47,35 @@ def test_rates_latency_drops_and_watchdogs():
     r = s.Report(t + 0.2, 0.1)
     assert r["link"] == "down"
     assert "link down" in format_report(1.0, r)
+
+
+def test_bad_packets_are_counted_and_change_nothing():
+    s = LinkStats()
+    for k in range(1, 11):
+        s.OnStatus(status(k), k * 1e-3)
+        s.OnCommand(command(k, k - 1), k * 1e-3 + 5e-4)
+    before = s.Report(0.0106, 0.01)
+    good_status, good_command = status(11), command(11, 10)
+    bad = [b"", good_status[:12], good_status[:len(good_status) // 2], b"\x00" * 300,
+           good_command, good_status + b"\x00",
+           status(10 ** 9)]  # a command, trailing bytes, a sequence and stamp far ahead
+    # A forged stamp +1000 s, a sequence far ahead with a plausible stamp, one far back.
+    forged = [status_from_bundle(np.zeros(46), utime=utime, sequence=seq).encode()
+              for utime, seq in ((1000 * 10 ** 6 + 11000, 11), (11000, 10 ** 9))]
+    for data in bad + forged + [status(3)]:
+        s.OnStatus(data, 0.0107)
+    far = command_from_torques(np.zeros(12), utime=11 * 5000, sequence=10 ** 9,
+                               status_sequence=10, mode=MODE_RUN).encode()
+    for data in (b"\x01" * 40, good_status, far, command(2, 1)):
+        s.OnCommand(data, 0.0107)
+    r = s.Report(0.0108, 0.0002)
+    assert r["status_rejected"] == {"malformed": 4, "bad_fingerprint": 2,
+                                    "sequence_jump": 1, "time_jump": 2, "old_sequence": 1}, r
+    assert r["command_rejected"] == {"bad_fingerprint": 2, "sequence_jump": 1,
+                                     "old_sequence": 1}, r
+    assert r["status_total"] == before["status_total"] == 10
+    assert r["command_total"] == 10 and r["status_missed"] == 0 and r["command_missed"] == 0
+    assert r["robot_mode"] == "run" and r["status_rate_hz"] == 0
+    assert "REJECTED status" in format_report(1.0, r)
+    s.OnStatus(good_status, 0.011)
+    assert s.Report(0.0111, 0.0003)["status_total"] == 11

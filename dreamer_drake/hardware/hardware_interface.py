@@ -70,6 +70,7 @@ the whole-body controller reads the estimate at tick k+1, so with pipeline_ticks
 from collections import deque
 from dataclasses import dataclass, field, replace
 import math
+import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -77,10 +78,13 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
+from dreamer_drake.hardware.guard import (
+    GuardedSerializer, is_undecodable, received, serial_of)
 from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t
 from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, REJECT_REASONS, STATUS_CHANNEL, MessageError, command_from_torques,
-    decode_status, peek_status, status_present, utime_of)
+    decode_status, status_present, utime_of)
+from dreamer_drake.hardware.order import OrderLimits, OrderState, StatusOrder, check_order
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
 
@@ -109,10 +113,19 @@ class HardwareInterfaceConfig:
     # robot then loses samples but not its bound on latency). The robot's watchdog
     # time: torques answering an older status are of no use.
     max_status_lag: float = 0.050
+    # Order checks (order.py): a status stamped more than this (s) ahead of the
+    # receiver's clock since the last accepted one is rejected ...
+    max_status_lead: float = 0.050
+    # ... and a robot restart is recognised after this many statuses of the new stream.
+    restart_samples: int = 5
+
+    def StatusOrderLimits(self, rate: float = 1.1) -> OrderLimits:
+        return OrderLimits(period=self.status_period, rate=rate, max_lead=self.max_status_lead,
+                           restart_samples=self.restart_samples)
 
     def Validate(self, where="hardware_interface"):
         for name in ("status_period", "command_period", "watchdog_timeout",
-                     "max_status_lag"):
+                     "max_status_lag", "max_status_lead"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"{where}.{name}: must be > 0 s, got {v}")
@@ -121,6 +134,7 @@ class HardwareInterfaceConfig:
                              f"{self.publish_offset}")
         if self.pipeline_ticks not in (0, 1, 2):
             raise ValueError(f"{where}.pipeline_ticks: 0, 1 or 2, got {self.pipeline_ticks}")
+        self.StatusOrderLimits().Validate(where)
         if not self.status_channel or not self.command_channel:
             raise ValueError(f"{where}: channel names must not be empty")
 
@@ -144,6 +158,12 @@ class LinkStatus:
     recover_times: tuple = ()
     last_reject: str = ""
     last_reject_time: float = float("nan")
+    last_serial: int = -1  # of the newest packet seen (guard.py)
+    counted_sequence: int = -1  # of the newest status in order (for `missed`)
+    order: OrderState = OrderState()  # the order checks' state (order.py)
+    restarts: int = 0  # robot restarts recognised (order.py)
+    restart_times: tuple = ()
+    second_source: bool = False  # another sender on the status channel (session.py)
 
     @property
     def rejected_total(self) -> int:
@@ -169,7 +189,7 @@ class _DecodeMemo:
         self._value = None
 
     def __call__(self, msg):
-        key = (id(msg), msg.sequence, msg.utime)
+        key = (id(msg), msg.sequence, msg.utime, getattr(msg, "serial", 0))
         if self._key != key:
             try:
                 self._value = (decode_status(msg), None)
@@ -188,10 +208,13 @@ class StatusDecoder(LeafSystem):
       out  link_status     AbstractValue[LinkStatus]
     """
 
-    def __init__(self, config: HardwareInterfaceConfig | None = None):
+    def __init__(self, config: HardwareInterfaceConfig | None = None,
+                 order_checks: bool = True):
+        """order_checks=False: the statuses were checked on arrival (StatusInbox)."""
         super().__init__()
         self.config = config or HardwareInterfaceConfig()
         self.config.Validate()
+        self._order = self.config.StatusOrderLimits() if order_checks else None
         self._memo = _DecodeMemo()
         self._status_in = self.DeclareAbstractInputPort(
             "status", AbstractValue.Make(dreamer_status_t()))
@@ -207,15 +230,37 @@ class StatusDecoder(LeafSystem):
 
     def _New(self, context, link: LinkStatus):
         msg = self._status_in.Eval(context)
+        serial = serial_of(msg)
+        if serial is not None:  # received through guard.py: new once per packet
+            return msg if serial != link.last_serial else None
         if status_present(msg) and msg.sequence != link.last_sequence:
             return msg
         return None
+
+    def _Verdict(self, msg, link: LinkStatus, t: float):
+        """(bundle or None, MessageError or None, order state after it, restarted,
+        in order): the order checks first (cheap, and a message out of order says
+        nothing about the link), then the content."""
+        order, restarted = link.order, False
+        if self._order is not None and not is_undecodable(msg):
+            after, reason, restarted = check_order(link.order, self._order, msg.sequence,
+                                                   msg.utime, t)
+            if reason is not None:
+                return None, MessageError(reason, f"sequence {msg.sequence}, stamp "
+                                          f"{msg.utime} us after sequence "
+                                          f"{link.order.sequence}, stamp {link.order.utime}"
+                                          " us"), after, False, False
+            order = after
+        x, err = self._memo(msg)
+        if err is not None:
+            return None, err, link.order, False, not is_undecodable(msg)
+        return x, None, order, restarted, True
 
     def _CalcBundle(self, context, output):
         link = context.get_abstract_state(self._link).get_value()
         msg = self._New(context, link)
         if msg is not None:
-            x, err = self._memo(msg)
+            x, err, _, _, _ = self._Verdict(msg, link, context.get_time())
             if err is None:
                 output.SetFromVector(x)
                 return
@@ -228,18 +273,32 @@ class StatusDecoder(LeafSystem):
         changes = {"t": t}
         if msg is not None:
             changes["received"] = link.received + 1
-            changes["last_sequence"] = int(msg.sequence)
-            if link.last_sequence >= 0 and msg.sequence > link.last_sequence + 1:
-                changes["missed"] = link.missed + int(msg.sequence - link.last_sequence - 1)
-            x, err = self._memo(msg)
+            x, err, order, restarted, in_order = self._Verdict(msg, link, t)
+            if serial_of(msg) is not None:
+                changes["last_serial"] = serial_of(msg)
+            if not is_undecodable(msg):
+                changes["last_sequence"] = int(msg.sequence)
+            if in_order:
+                # A gap between two statuses in order: messages never seen.
+                if not restarted and link.counted_sequence >= 0 and \
+                        msg.sequence > link.counted_sequence + 1:
+                    changes["missed"] = link.missed + int(msg.sequence
+                                                          - link.counted_sequence - 1)
+                changes["counted_sequence"] = int(msg.sequence)
             if err is None:
+                if restarted:
+                    changes.update(restarts=link.restarts + 1,
+                                   restart_times=link.restart_times + (t,))
                 state.get_mutable_discrete_state(self._good).SetFromVector(x)
                 changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
-                               last_valid_time=t, last_valid_utime=int(msg.utime))
+                               last_valid_time=t, last_valid_utime=int(msg.utime),
+                               order=order)
             else:
                 rejected = dict(link.rejected)
                 rejected[err.reason] = rejected.get(err.reason, 0) + 1
-                changes.update(rejected=rejected, last_reject=str(err), last_reject_time=t)
+                # (a restart candidate grows in the order state)
+                changes.update(rejected=rejected, last_reject=str(err), last_reject_time=t,
+                               order=order)
         last_valid_time = changes.get("last_valid_time", link.last_valid_time)
         if math.isnan(last_valid_time):
             new_state = "waiting"
@@ -273,13 +332,25 @@ class StatusInbox(LeafSystem):
     its own queue (at most `capacity`, the oldest dropped: a sequence gap for the
     decoder). That queue is the link's I/O buffer, outside the context, like
     LcmSubscriberSystem's received message; what the diagram reads is the delivered
-    message in the context. Messages too short to carry a time stamp, or that do not
-    decode, are counted (undecodable) and dropped.
+    message in the context.
+
+    Checked on arrival, before anything that keeps time sees them: `check(data)`
+    (the session's authentication, when given), the decoding (guard.py: every packet
+    is decoded as it arrives), then the order and time checks (order.py, against this machine's
+    clock times `rate`). A message that fails is counted in `rejected` by reason and
+    dropped: it never reaches the queue, the observers (the controller's schedule)
+    or the decoder. When the order checks recognise a restart of the robot, the
+    queue is cleared, the restart counted (`restarts`) and each on_restart handler
+    called with (sequence, utime) of the new stream's status.
 
     lcm: an LCM URL (not memq://: that would be a queue of its own, which the other
-    end's DrakeLcm never reaches) or an lcm.LCM instance."""
+    end's DrakeLcm never reaches) or an lcm.LCM instance. clock_rate: the robot's
+    clock rate against this machine's (a rehearsal's real-time rate); clock: this
+    machine's (s)."""
 
-    def __init__(self, lcm, channel: str, capacity: int = 1000):
+    def __init__(self, lcm, channel: str, capacity: int = 1000,
+                 order: OrderLimits | None = None, check=None, clock_rate: float = 1.0,
+                 clock=time.perf_counter):
         super().__init__()
         import lcm as lcm_package
         if not (isinstance(capacity, int) and capacity >= 1):
@@ -292,23 +363,66 @@ class StatusInbox(LeafSystem):
         self._lcm = lcm
         self._queue = deque(maxlen=capacity)
         self._observers = []
-        self.undecodable = 0
+        self._restart_handlers = []
+        self._order = StatusOrder(order or OrderLimits(period=0.001))
+        self._check = check
+        self._clock_rate = float(clock_rate)
+        self._clock = clock
+        self._floor_utime = None  # stamp of the message delivered last (this stream)
+        self.rejected = {}  # reason -> count, of the messages dropped on arrival
+        self.last_reject = ""
+        self.restarts = 0
         self.lag_skips = 0  # statuses passed over for the lag bound (the caller too slow)
+        self.interrupted = 0  # handle calls interrupted by a signal (retried)
         self._subscription = lcm.subscribe(channel, self._OnMessage)
         self._subscription.set_queue_capacity(capacity)
         self._delivered = self.DeclareAbstractState(AbstractValue.Make(dreamer_status_t()))
         self.DeclareStateOutputPort("status", self._delivered)
 
+    @property
+    def undecodable(self) -> int:
+        return sum(self.rejected.get(r, 0) for r in ("bad_fingerprint", "malformed"))
+
     def AddObserver(self, handler) -> None:
-        """handler(data: bytes) is called for every message, as Pump handles it."""
+        """handler(data: bytes) is called for every accepted message, as Pump handles
+        it."""
         self._observers.append(handler)
+
+    def AddRestartHandler(self, handler) -> None:
+        """handler(sequence, utime) when a restart of the robot is recognised."""
+        self._restart_handlers.append(handler)
+
+    def _Reject(self, err: MessageError) -> None:
+        self.rejected[err.reason] = self.rejected.get(err.reason, 0) + 1
+        self.last_reject = str(err)
 
     def _OnMessage(self, channel, data: bytes) -> None:
         try:  # never raise into LCM's C callback
-            utime, _ = peek_status(data)
-            self._queue.append((utime, bytes(data)))
-        except Exception:
-            self.undecodable += 1
+            data = bytes(data)
+            err = self._check(data) if self._check is not None else None
+            if err is not None:
+                return self._Reject(err)
+            msg = received(dreamer_status_t, data)
+            if msg.error is not None:
+                return self._Reject(msg.error)
+            utime, seq = msg.utime, msg.sequence
+            reason, restarted = self._order.Check(seq, utime,
+                                                  self._clock() * self._clock_rate)
+            if reason is not None:
+                last = self._order.state
+                return self._Reject(MessageError(reason, f"sequence {seq}, stamp {utime} us "
+                                                 f"after sequence {last.sequence}, stamp "
+                                                 f"{last.utime} us"))
+            if restarted:
+                self.restarts += 1
+                self._queue.clear()
+                self._floor_utime = None
+                for handler in self._restart_handlers:
+                    handler(seq, utime)
+            self._queue.append((utime, msg))
+        except Exception as e:
+            self._Reject(MessageError("malformed", repr(e)))
+            return
         for handler in self._observers:
             try:
                 handler(data)
@@ -317,11 +431,18 @@ class StatusInbox(LeafSystem):
 
     def Pump(self, timeout_ms: int = 0) -> int:
         """Handles every message LCM has received for the inbox, waiting up to
-        timeout_ms for the first; returns how many."""
+        timeout_ms for the first; returns how many. A wait that a signal interrupts
+        (EINTR) ends the wait early instead of raising."""
         n = 0
-        while self._lcm.handle_timeout(int(timeout_ms) if n == 0 else 0) > 0:
+        while True:
+            try:
+                got = self._lcm.handle_timeout(int(timeout_ms) if n == 0 else 0)
+            except OSError:
+                self.interrupted += 1
+                return n
+            if got <= 0:
+                return n
             n += 1
-        return n
 
     def queued(self) -> int:
         return len(self._queue)
@@ -335,27 +456,22 @@ class StatusInbox(LeafSystem):
         asked = utime_max
         if self._queue:
             utime_max = max(utime_max, self._queue[-1][0] - max_lag_us)
-        current = context.get_abstract_state(self._delivered).get_value()
         chosen, passed = None, []
         while self._queue and self._queue[0][0] <= utime_max:
-            utime, data = self._queue.popleft()
-            if status_present(current) and utime <= current.utime:
+            utime, msg = self._queue.popleft()
+            if self._floor_utime is not None and utime <= self._floor_utime:
                 continue  # not newer than what was delivered (a late duplicate)
             if chosen is not None:
                 passed.append(chosen_utime)
-            chosen, chosen_utime = data, utime
+            chosen, chosen_utime = msg, utime
         if chosen is not None and chosen_utime > asked:
             # Passed over for the bound: those later than asked, and the one asked for.
             later = sum(1 for u in passed if u > asked)
             self.lag_skips += later + (1 if len(passed) > later else 0)
         if chosen is None:
             return False
-        try:
-            msg = dreamer_status_t.decode(chosen)
-        except Exception:
-            self.undecodable += 1
-            return False
-        context.get_mutable_abstract_state(self._delivered).set_value(msg)
+        self._floor_utime = chosen_utime
+        context.get_mutable_abstract_state(self._delivered).set_value(chosen)
         return True
 
 
@@ -397,12 +513,23 @@ class CommandEncoder(LeafSystem):
             status_sequence=answered, mode=mode))
 
 
+def handle_drake_lcm(lcm, timeout_ms: int) -> int:
+    """DrakeLcm.HandleSubscriptions, a wait that a signal interrupts ending early
+    (0 handled) instead of raising."""
+    try:
+        return lcm.HandleSubscriptions(int(timeout_ms))
+    except (OSError, RuntimeError):
+        return 0
+
+
 class HardwareInterface(Diagram):
     """See the module docstring. lcm: a DrakeLcm (share one between the two ends for
     memq://) or an LCM URL."""
 
     def __init__(self, lcm=None, config: HardwareInterfaceConfig | None = None,
-                 pump_lcm: bool = True, status_inbox: bool = False):
+                 pump_lcm: bool = True, status_inbox: bool = False, clock_rate: float = 1.0):
+        """clock_rate (status_inbox): the robot's clock against this machine's, for the
+        inbox's arrival checks."""
         super().__init__()
         self.config = config or HardwareInterfaceConfig()
         self.config.Validate()
@@ -420,12 +547,14 @@ class HardwareInterface(Diagram):
         self.inbox = None
         if status_inbox:
             self.inbox = self.subscriber = b.AddNamedSystem(
-                "status_inbox", StatusInbox(lcm.get_lcm_url(), c.status_channel))
+                "status_inbox", StatusInbox(lcm.get_lcm_url(), c.status_channel,
+                                            order=c.StatusOrderLimits(),
+                                            clock_rate=clock_rate))
         else:
-            self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(
-                channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
-                use_cpp_serializer=False))
-        self.decoder = b.AddNamedSystem("status_decoder", StatusDecoder(c))
+            self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem(
+                c.status_channel, GuardedSerializer(dreamer_status_t), lcm))
+        self.decoder = b.AddNamedSystem("status_decoder", StatusDecoder(
+            c, order_checks=not status_inbox))
         self.encoder = b.AddNamedSystem("command_encoder", CommandEncoder(c))
         self.publisher = b.AddNamedSystem("command_publisher", LcmPublisherSystem.Make(
             channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
@@ -447,8 +576,8 @@ class HardwareInterface(Diagram):
         status (with status_inbox: the inbox's LCM first, then the DrakeLcm's without
         waiting). The real-time loop's pump. Returns the number handled."""
         if self.inbox is None:
-            return self.lcm.HandleSubscriptions(int(timeout_ms))
-        return self.inbox.Pump(timeout_ms) + self.lcm.HandleSubscriptions(0)
+            return handle_drake_lcm(self.lcm, int(timeout_ms))
+        return self.inbox.Pump(timeout_ms) + handle_drake_lcm(self.lcm, 0)
 
     def SubscribeStatus(self, handler) -> None:
         """handler(data: bytes) for every status message as it is handled."""
@@ -483,7 +612,16 @@ class HardwareInterface(Diagram):
             self.subscriber.GetMyContextFromRoot(root_context))
 
     def GetLinkStatus(self, root_context) -> LinkStatus:
-        return self.GetOutputPort("link_status").Eval(self.GetMyContextFromRoot(root_context))
+        """The decoder's link status, with the inbox's arrival rejections and restarts
+        added (status_inbox)."""
+        link = self.GetOutputPort("link_status").Eval(self.GetMyContextFromRoot(root_context))
+        if self.inbox is None:
+            return link
+        rejected = dict(link.rejected)
+        for reason, n in self.inbox.rejected.items():
+            rejected[reason] = rejected.get(reason, 0) + n
+        return replace(link, rejected=rejected, restarts=link.restarts + self.inbox.restarts,
+                       last_reject=self.inbox.last_reject or link.last_reject)
 
     def DampCommand(self, t: float, sequence: int) -> dreamer_command_t:
         """A MODE_DAMP command (zero torques), e.g. to publish when stopping."""

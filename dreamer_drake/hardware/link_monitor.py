@@ -14,11 +14,13 @@ Every --interval seconds it prints (or, with --json, writes one JSON object per 
       robot watchdog       tripped when the robot damps or is off while the newest
                            command asks it to run, or no command came for 50 ms
       link                 "down" when no status came for 50 ms
+and the packets it could not use, by reason (guard.py: bad_fingerprint, malformed;
+order.py: old_sequence, time_backwards, time_jump, sequence_jump), per channel. A
+packet that fails is counted and changes nothing else: no rate, sequence or mode.
 """
 
 import json
 import math
-import struct
 import sys
 import time
 
@@ -46,6 +48,11 @@ class LinkStats:
         self.robot_mode = None
         self.command_mode = None
         self.robot_last_command_sequence = None
+        self.rejected = {"status": {}, "command": {}}  # reason -> count
+        from dreamer_drake.hardware.order import OrderLimits, OrderState
+        # Periods: the fastest either side sends at (1 kHz).
+        self._order = {k: (OrderState(), OrderLimits(period=0.001))
+                       for k in ("status", "command")}
         self._window()
 
     def _window(self):
@@ -53,14 +60,30 @@ class LinkStats:
         self.w_command = 0
         self.w_latency = []
 
+    def _Reject(self, which: str, reason: str) -> None:
+        counts = self.rejected[which]
+        counts[reason] = counts.get(reason, 0) + 1
+
+    def _Order(self, which: str, msg, t: float) -> bool:
+        from dreamer_drake.hardware.order import check_order
+        state, limits = self._order[which]
+        after, reason, _ = check_order(state, limits, msg.sequence, msg.utime, t)
+        self._order[which] = (after, limits)
+        if reason is not None:
+            self._Reject(which, reason)
+            return False
+        return True
+
     def OnStatus(self, data: bytes, t: float) -> None:
+        from dreamer_drake.hardware.guard import received
         from dreamer_drake.hardware.lcmtypes import dreamer_status_t
-        from dreamer_drake.hardware.messages import peek_status
-        try:
-            _, seq = peek_status(data)
-        except struct.error:
+        msg = received(dreamer_status_t, data)
+        if msg.error is not None:
             self.status_undecodable += 1
+            return self._Reject("status", msg.error.reason)
+        if not self._Order("status", msg, t):
             return
+        seq = int(msg.sequence)
         self.status_total += 1
         self.w_status += 1
         if self._status_seq is not None and seq > self._status_seq + 1:
@@ -68,27 +91,25 @@ class LinkStats:
         self._status_seq = seq
         self._arrivals.put(seq, t)
         self.last_status_time = t
-        try:
-            msg = dreamer_status_t.decode(data)
-            self.robot_mode = int(msg.mode)
-            self.robot_last_command_sequence = int(msg.last_command_sequence)
-        except (ValueError, struct.error):
-            self.status_undecodable += 1
+        self.robot_mode = int(msg.mode)
+        self.robot_last_command_sequence = int(msg.last_command_sequence)
 
     def OnCommand(self, data: bytes, t: float) -> None:
-        from dreamer_drake.hardware.messages import peek_command
-        try:
-            _, seq, status_seq = peek_command(data)
-            mode = struct.unpack_from(">b", data, 32)[0]
-        except struct.error:
+        from dreamer_drake.hardware.guard import received
+        from dreamer_drake.hardware.lcmtypes import dreamer_command_t
+        msg = received(dreamer_command_t, data)
+        if msg.error is not None:
+            return self._Reject("command", msg.error.reason)
+        if not self._Order("command", msg, t):
             return
+        seq, status_seq = int(msg.sequence), int(msg.status_sequence)
         self.command_total += 1
         self.w_command += 1
         if self._command_seq is not None and seq > self._command_seq + 1:
             self.command_missed += seq - self._command_seq - 1
         self._command_seq = seq
         self.last_command_time = t
-        self.command_mode = int(mode)
+        self.command_mode = int(msg.mode)
         sent = self._arrivals.get(status_seq)
         if sent is not None:
             self.w_latency.append(t - sent)
@@ -116,6 +137,8 @@ class LinkStats:
             "robot_mode": _MODE_NAMES.get(self.robot_mode),
             "command_mode": _MODE_NAMES.get(self.command_mode),
             "robot_last_command_sequence": self.robot_last_command_sequence,
+            "status_rejected": dict(self.rejected["status"]),
+            "command_rejected": dict(self.rejected["command"]),
             "link": "up" if link_up else "down",
             "robot_watchdog": "tripped" if robot_tripped else ("ok" if link_up else "unknown"),
             "controller_watchdog": "tripped" if controller_tripped else
@@ -134,7 +157,15 @@ def format_report(t: float, r: dict) -> str:
             f"{f(r['latency_median_us'], '.0f')}/{f(r['latency_p99_us'], '.0f')} us  "
             f"ages {f(r['status_age_ms'], '.1f')}/{f(r['command_age_ms'], '.1f')} ms  "
             f"robot {r['robot_mode'] or '-'} (watchdog {r['robot_watchdog']})  "
-            f"controller {r['command_mode'] or '-'} (watchdog {r['controller_watchdog']})")
+            f"controller {r['command_mode'] or '-'} (watchdog {r['controller_watchdog']})"
+            + _rejected_text(r))
+
+
+def _rejected_text(r: dict) -> str:
+    parts = [f"{which} {', '.join(f'{k} {v}' for k, v in sorted(r[key].items()))}"
+             for which, key in (("status", "status_rejected"), ("command", "command_rejected"))
+             if r.get(key)]
+    return ("  REJECTED " + "; ".join(parts)) if parts else ""
 
 
 def add_arguments(parser):
@@ -169,8 +200,9 @@ def main(args) -> int:
                  lambda ch, data: stats.OnCommand(data, time.perf_counter()))
     t0 = last = time.perf_counter()
     next_report = t0 + args.interval
+    stop = _StopOnSignal()
     try:
-        while True:
+        while not stop.requested:
             now = time.perf_counter()
             if args.duration and now - t0 >= args.duration:
                 break
@@ -182,7 +214,23 @@ def main(args) -> int:
                 next_report += args.interval
                 if next_report < now:
                     next_report = now + args.interval
-            lc.handle_timeout(max(1, int(1000 * (next_report - time.perf_counter()))))
+            try:
+                lc.handle_timeout(max(1, int(1000 * (next_report - time.perf_counter()))))
+            except OSError:  # a wait interrupted by a signal: its handler ran
+                pass
     except KeyboardInterrupt:
         pass
     return 0
+
+
+class _StopOnSignal:
+    """SIGTERM / SIGINT end the loop at its next turn."""
+
+    def __init__(self):
+        import signal
+        self.requested = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._Handler)
+
+    def _Handler(self, signum, frame):
+        self.requested = True

@@ -6,7 +6,9 @@ every joint of ENCODER_JOINTS and every actuator of ACTUATED_JOINTS must be pres
 exactly once, and no other name; every number finite. A command is decoded into the
 12 motor torques (ACTUATED_JOINTS order) by the same rules, and its mode must be one
 of MODE_OFF, MODE_DAMP, MODE_RUN. A message that fails raises MessageError, whose
-`reason` is one of REJECT_REASONS (the key under which the receiver counts it).
+`reason` is one of REJECT_REASONS (the key under which the receiver counts it). A
+packet that did not decode at all (guard.py: bad_fingerprint, malformed) reaches
+these functions as an Undecodable message, which raises its own MessageError.
 """
 
 from functools import lru_cache
@@ -23,8 +25,13 @@ from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 STATUS_CHANNEL = "DREAMER_STATUS"
 COMMAND_CHANNEL = "DREAMER_COMMAND"
 
+# Every reason a receiver rejects a message for (the keys of its `rejected` counts):
+# content (these functions), bytes (guard.py), order and time (order.py), the motor
+# server's own checks (simulated_robot_lcm.py) and the session (session.py).
 REJECT_REASONS = ("missing_name", "unknown_name", "duplicate_name", "size", "nonfinite",
-                  "bad_mode")
+                  "bad_mode", "bad_fingerprint", "malformed", "old_sequence",
+                  "sequence_jump", "time_backwards", "time_jump", "over_limit",
+                  "unknown_status", "stale_status", "unauthenticated", "foreign_session")
 MODES = (MODE_OFF, MODE_DAMP, MODE_RUN)
 
 _JOINTS = list(ENCODER_JOINTS)
@@ -104,8 +111,15 @@ def status_present(msg) -> bool:
                 and msg.num_actuators == 0)
 
 
+def _raise_undecodable(msg) -> None:
+    error = getattr(msg, "error", None)  # only guard.py's Undecodable messages have one
+    if error is not None:
+        raise error
+
+
 def decode_status(msg) -> np.ndarray:
     """The sensor bundle (46) of a status message; raises MessageError."""
+    _raise_undecodable(msg)
     if not (msg.num_joints == len(msg.joint_names) == len(msg.position) == len(msg.velocity)):
         raise MessageError("size", f"num_joints {msg.num_joints}, {len(msg.joint_names)} names, "
                            f"{len(msg.position)} positions, {len(msg.velocity)} velocities")
@@ -148,6 +162,7 @@ def command_present(msg) -> bool:
 def decode_command(msg) -> tuple[int, np.ndarray]:
     """(mode, torques (12, ACTUATED_JOINTS order)) of a command; raises MessageError.
     The torques are checked in every mode (a sender that puts NaN anywhere is broken)."""
+    _raise_undecodable(msg)
     if msg.mode not in MODES:
         raise MessageError("bad_mode", f"mode {msg.mode}, allowed {MODE_NAMES}")
     if not (msg.num_actuators == len(msg.actuator_names) == len(msg.torque)):

@@ -246,6 +246,18 @@ class StatusSchedule:
     def Start(self, t_start: float, t_first: float) -> None:
         self.wall.Start(t_start, t_first)
 
+    def Rebase(self, utime: int, arrival: float) -> None:
+        """The robot's clock restarted (its status stamped utime arrived at `arrival`):
+        the controller's clock goes on from where it is, at the rate, and the robot's
+        new clock is mapped onto it."""
+        now = self.newest if self.newest is not None else 0.0
+        if self.arrival is not None:
+            now += max(arrival - self.arrival, 0.0) * self.rate
+        self.time_offset = utime * 1e-6 - now
+        self._arrivals = ArrivalLog()
+        self.newest, self.arrival = now, arrival
+        self._arrivals.put(int(math.floor(now / self.tick + 0.5)), arrival)
+
     def NeededUtime(self, t_j: float) -> float:
         """The robot's time stamp (us) of the status tick t_j reads (t_j - tick), plus
         half a tick against rounding: the newest status at or before it is the one."""
@@ -288,23 +300,33 @@ class PacedLoop:
         self.before_tick = before_tick
         self.keep = keep_samples
         self.stop_requested = False
+        self.interrupted = 0  # LCM waits a signal interrupted
         self.stats = LoopStats()
 
     def Wait(self, j: int, t_j: float):
         """Handles LCM until tick j is due (at least once: what came during the last
         tick); returns (due time, what it was waiting for when it became due)."""
-        self.lcm.HandleSubscriptions(0)
-        while True:
+        self._Handle(0)
+        while not self.stop_requested:
             due, kind = self.schedule.Due(j, t_j)
             remaining = due - time.perf_counter()
             if kind == NOW or remaining <= 0:
                 return due, kind
             if remaining > 0.0012:
-                self.lcm.HandleSubscriptions(max(1, int((remaining - 0.0002) * 1000)))
+                self._Handle(max(1, int((remaining - 0.0002) * 1000)))
             elif kind == MESSAGE:
-                self.lcm.HandleSubscriptions(1)
+                self._Handle(1)
             else:
                 time.sleep(remaining)
+        return time.perf_counter(), NOW
+
+    def _Handle(self, timeout_ms: int) -> None:
+        """Handles LCM; a wait that a signal interrupts (EINTR: the stop handlers)
+        just ends early."""
+        try:
+            self.lcm.HandleSubscriptions(timeout_ms)
+        except (OSError, RuntimeError):
+            self.interrupted += 1
 
     def Run(self, t_end: float) -> LoopStats:
         from pydrake.systems.analysis import SimulatorStatus
@@ -323,6 +345,8 @@ class PacedLoop:
             if t_j > t_end + 1e-9:
                 break
             due, kind = self.Wait(j, t_j)
+            if self.stop_requested:
+                break
             begin = time.perf_counter()
             if kind == MESSAGE:
                 s.deadline_ticks += 1
@@ -361,11 +385,33 @@ def quiet_garbage_collector() -> None:
     gc.freeze()
 
 
-def install_stop_handlers(loop: PacedLoop):
-    """SIGINT / SIGTERM end the loop at the next tick (the caller then stops safely)."""
-    import signal
+class StopRequest:
+    """SIGINT / SIGTERM set `requested` (and stop the loops attached with Attach) from
+    the moment it is created: a process that installs it first ends cleanly at any
+    moment of its run (the caller then stops safely)."""
 
-    def handler(signum, frame):
-        loop.stop_requested = True
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    def __init__(self):
+        import signal
+        self.requested = False
+        self.signal = None
+        self._loops = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._Handler)
+
+    def _Handler(self, signum, frame):
+        self.requested = True
+        self.signal = signum
+        for loop in self._loops:
+            loop.stop_requested = True
+
+    def Attach(self, loop: "PacedLoop") -> None:
+        self._loops.append(loop)
+        if self.requested:
+            loop.stop_requested = True
+
+
+def install_stop_handlers(loop: PacedLoop) -> StopRequest:
+    """SIGINT / SIGTERM end the loop at the next tick (the caller then stops safely)."""
+    stop = StopRequest()
+    stop.Attach(loop)
+    return stop

@@ -28,8 +28,23 @@ Modes of the motor server (RobotLinkStatus.mode):
 The watchdog trips at the first plant tick more than watchdog_timeout after the last
 valid command was received, i.e. within watchdog_timeout + one plant period.
 
-Rejected commands (messages.decode_command: names, sizes, non-finite torques, bad mode)
-are counted by reason and ignored: for the watchdog they never arrived.
+Checks, in this order (a rejected command is counted by reason and ignored: for the
+watchdog it never arrived):
+  bytes      a packet that is not a dreamer_command_t (guard.py: bad_fingerprint,
+             malformed)
+  order      its sequence must follow the last valid command's and its time stamp
+             must not go back or run ahead (order.py, against this robot's clock:
+             old_sequence, time_backwards, time_jump, sequence_jump); a restarted
+             controller (both restarting together for restart_samples commands) is
+             recognised
+  content    names, sizes, non-finite torques, bad mode (messages.decode_command)
+  limits     over_limit: a torque beyond its motor's effort limit (the model's
+             RobotIndices.effort_limits) in any mode. Rejected, not clamped: a
+             controller that asks for more than the motor gives is broken or not the
+             controller, and clamping would apply a torque nobody computed
+  status     unknown_status: status_sequence newer than the newest status published,
+             or below -1 (-1: computed from no status, the first ticks);
+             stale_status: older than max_status_age of statuses
 """
 
 from dataclasses import dataclass, field, replace
@@ -43,9 +58,11 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubsc
 
 from dreamer_drake.hardware.lcmtypes import (
     MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
+from dreamer_drake.hardware.guard import GuardedSerializer, is_undecodable, serial_of
 from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, STATUS_CHANNEL, MessageError, command_present, decode_command,
     status_from_bundle, utime_of)
+from dreamer_drake.hardware.order import OrderLimits, OrderState, check_order
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
 
@@ -75,6 +92,12 @@ class RobotLinkConfig:
     resume_after_damp: bool = True
     # Joint damping (N m s/rad), ACTUATED_JOINTS order.
     damping: list = field(default_factory=lambda: list(DEFAULT_DAMPING))
+    # A command answering a status older than this (s) is rejected (stale_status).
+    max_status_age: float = 0.100
+    # Order checks of the commands (order.py): time stamps ahead by more than this (s).
+    max_command_lead: float = 0.050
+    # A restarted controller is recognised after this many commands.
+    restart_samples: int = 5
 
     def Validate(self, where="robot_link"):
         if not (self.watchdog_timeout > 0 and math.isfinite(self.watchdog_timeout)):
@@ -86,6 +109,23 @@ class RobotLinkConfig:
             raise ValueError(f"{where}.damping: {len(ACTUATED_JOINTS)} gains >= 0 needed")
         if not self.status_channel or not self.command_channel:
             raise ValueError(f"{where}: channel names must not be empty")
+        for name in ("max_status_age", "max_command_lead"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"{where}.{name}: must be > 0 s, got {v}")
+        if not (isinstance(self.restart_samples, int) and self.restart_samples >= 2):
+            raise ValueError(f"{where}.restart_samples: an int >= 2, got "
+                             f"{self.restart_samples!r}")
+
+
+def torque_limit_error(tau, limits):
+    """MessageError (over_limit) when a torque exceeds its motor's effort limit."""
+    over = np.flatnonzero(np.abs(tau) > np.asarray(limits) * (1 + 1e-9))
+    if over.size:
+        k = int(over[0])
+        return MessageError("over_limit", f"torque {ACTUATED_JOINTS[k]} = {tau[k]:.6g} N m, "
+                            f"limit {limits[k]:g} N m")
+    return None
 
 
 @dataclass(frozen=True)
@@ -106,6 +146,10 @@ class RobotLinkStatus:
     watchdog_trips: int = 0
     transitions: tuple = ()  # (t, from, to, reason)
     last_reject: str = ""
+    last_serial: int = -1  # of the newest packet seen (guard.py)
+    order: OrderState = OrderState()  # the commands' order checks (order.py)
+    restarts: int = 0  # controller restarts recognised
+    second_source: bool = False  # another command sender seen (session.py)
 
     @property
     def rejected_total(self) -> int:
@@ -128,46 +172,96 @@ class CommandDecoder(LeafSystem):
       out  robot_link_status  AbstractValue[RobotLinkStatus]
     """
 
-    def __init__(self, period: float, config: RobotLinkConfig | None = None):
+    def __init__(self, period: float, config: RobotLinkConfig | None = None,
+                 effort_limits=None):
+        """effort_limits: the motors' (12, ACTUATED_JOINTS order), the model's
+        RobotIndices.effort_limits."""
         super().__init__()
         self.config = config or RobotLinkConfig()
         self.config.Validate()
+        limits = np.asarray(effort_limits, float) if effort_limits is not None else None
+        if limits is None or limits.shape != (len(ACTUATED_JOINTS),) or \
+                not np.all(limits >= 0):
+            raise ValueError(f"CommandDecoder.effort_limits: {len(ACTUATED_JOINTS)} limits "
+                             f">= 0 needed (RobotIndices.effort_limits), got {effort_limits!r}")
+        self._limits = limits
+        self._order = OrderLimits(period=period, max_lead=self.config.max_command_lead,
+                                  restart_samples=self.config.restart_samples)
         self._damping = np.asarray(self.config.damping, float)
         self._memo = (None, None)
         self._cmd_in = self.DeclareAbstractInputPort(
             "command", AbstractValue.Make(dreamer_command_t()))
         self._v_in = self.DeclareVectorInputPort("joint_velocities", len(ACTUATED_JOINTS))
+        # The sequence number of the newest status published (-1: none yet).
+        self._published_in = self.DeclareVectorInputPort("published_sequence", 1)
         self._link = self.DeclareAbstractState(AbstractValue.Make(RobotLinkStatus()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Update)
         self.DeclareVectorOutputPort("motor_torques", len(ACTUATED_JOINTS), self._CalcTorques)
         self.DeclareStateOutputPort("robot_link_status", self._link)
 
     def _Decode(self, msg):
-        key = (id(msg), msg.sequence, msg.utime)
+        key = (id(msg), msg.sequence, msg.utime, getattr(msg, "serial", 0))
         if self._memo[0] != key:
             try:
-                value = (decode_command(msg), None)
+                mode, tau = decode_command(msg)
+                err = torque_limit_error(tau, self._limits)
+                value = (None, err) if err is not None else ((mode, tau), None)
             except MessageError as e:
                 value = (None, e)
             self._memo = (key, value)
         return self._memo[1]
+
+    def _StatusError(self, context, msg):
+        newest = int(self._published_in.Eval(context)[0])
+        s = int(msg.status_sequence)
+        if s < -1 or s > newest:
+            return MessageError("unknown_status", f"status_sequence {s}, newest status "
+                                f"published {newest}")
+        age = (newest - s) * self._order.period
+        if s >= 0 and age > self.config.max_status_age + 1e-9:
+            return MessageError("stale_status", f"status_sequence {s} is {1e3 * age:.0f} ms "
+                                f"old (limit {1e3 * self.config.max_status_age:g} ms)")
+        return None
 
     def _Resolve(self, context, link: RobotLinkStatus):
         """(mode, reason, changes to the link status) at this instant."""
         t = context.get_time()
         msg = self._cmd_in.Eval(context)
         changes = {}
-        if command_present(msg) and msg.sequence != link.last_sequence:
+        serial = serial_of(msg)
+        fresh = serial != link.last_serial if serial is not None else \
+            (command_present(msg) and msg.sequence != link.last_sequence)
+        if fresh:
             changes["received"] = link.received + 1
-            changes["last_sequence"] = int(msg.sequence)
-            if link.last_sequence >= 0 and msg.sequence > link.last_sequence + 1:
-                changes["missed"] = link.missed + int(msg.sequence - link.last_sequence - 1)
-            decoded, err = self._Decode(msg)
+            err, order = None, link.order
+            if serial is not None:
+                changes["last_serial"] = serial
+            if is_undecodable(msg):
+                err = msg.error
+            else:
+                changes["last_sequence"] = int(msg.sequence)
+                order, reason, restarted = check_order(link.order, self._order, msg.sequence,
+                                                       msg.utime, t)
+                if reason is not None:
+                    err = MessageError(reason, f"command sequence {msg.sequence}, stamp "
+                                       f"{msg.utime} us after sequence {link.order.sequence},"
+                                       f" stamp {link.order.utime} us")
+                    changes["order"] = order  # a restart candidate grows
+                if restarted:
+                    changes["restarts"] = link.restarts + 1
+            decoded = None
+            if err is None:
+                decoded, err = self._Decode(msg)
+            if err is None:
+                err = self._StatusError(context, msg)
             if err is None:
                 mode, tau = decoded
+                if link.last_valid_sequence >= 0 and msg.sequence > link.last_valid_sequence + 1:
+                    changes["missed"] = link.missed + int(msg.sequence
+                                                          - link.last_valid_sequence - 1)
                 changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
                                last_valid_time=t, last_status_sequence=int(msg.status_sequence),
-                               commanded_mode=mode, torques=tuple(tau.tolist()))
+                               commanded_mode=mode, torques=tuple(tau.tolist()), order=order)
             else:
                 rejected = dict(link.rejected)
                 rejected[err.reason] = rejected.get(err.reason, 0) + 1
@@ -229,6 +323,8 @@ class StatusEncoder(LeafSystem):
         self._seq_param = self.DeclareNumericParameter(BasicVector([0.0]))
         self.DeclareAbstractOutputPort("status", lambda: AbstractValue.Make(dreamer_status_t()),
                                        self._Calc)
+        self.DeclareVectorOutputPort("published_sequence", 1, self._CalcPublished,
+                                     {self.time_ticket(), self.all_parameters_ticket()})
 
     def SetSequenceOffset(self, context, offset: int) -> None:
         context.get_mutable_numeric_parameter(self._seq_param).SetFromVector([float(offset)])
@@ -249,6 +345,13 @@ class StatusEncoder(LeafSystem):
 
     def _Calc(self, context, output):
         output.set_value(self.Message(context))
+
+    def _CalcPublished(self, context, output):
+        """The sequence of the newest status published by now (the sample at t_k goes
+        out at t_k + publish_offset), or the offset (those published before the start)."""
+        offset = int(context.get_numeric_parameter(self._seq_param).get_value()[0])
+        k = math.floor((context.get_time() - self._offset) / self._period + 1e-9)
+        output.SetAtIndex(0, float(offset + k + 1 if k >= 0 else offset))
 
 
 class SimulatedRobotLcm(Diagram):
@@ -273,11 +376,11 @@ class SimulatedRobotLcm(Diagram):
         self.lcm_interface = None
         if pump_lcm:
             self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-        self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem.Make(
-            channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
-            use_cpp_serializer=False))
+        self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem(
+            c.command_channel, GuardedSerializer(dreamer_command_t), lcm))
         self.robot = b.AddSystem(robot)
-        self.decoder = b.AddNamedSystem("motor_server", CommandDecoder(plant_period, c))
+        self.decoder = b.AddNamedSystem("motor_server", CommandDecoder(
+            plant_period, c, robot.control_model_indices.effort_limits))
         self.encoder = b.AddNamedSystem("status_encoder", StatusEncoder(sample_period,
                                                                         c.publish_offset))
         self.publisher = b.AddNamedSystem("status_publisher", LcmPublisherSystem.Make(
@@ -297,14 +400,16 @@ class SimulatedRobotLcm(Diagram):
         b.Connect(robot.GetOutputPort("sensor_bundle"), self.encoder.GetInputPort("sensor_bundle"))
         b.Connect(self.decoder.GetOutputPort("robot_link_status"),
                   self.encoder.GetInputPort("robot_link_status"))
-        b.Connect(self.encoder.get_output_port(), self.publisher.get_input_port())
+        b.Connect(self.encoder.GetOutputPort("status"), self.publisher.get_input_port())
+        b.Connect(self.encoder.GetOutputPort("published_sequence"),
+                  self.decoder.GetInputPort("published_sequence"))
         b.ExportInput(robot.GetInputPort("external_forces"), "external_forces")
         for name in ("true_state", "true_terrain_normals", "plant_state", "query_object",
                      "contact_results", "sensor_bundle"):
             b.ExportOutput(robot.GetOutputPort(name), name)
         b.ExportOutput(self.decoder.GetOutputPort("motor_torques"), "applied_torques")
         b.ExportOutput(self.decoder.GetOutputPort("robot_link_status"), "robot_link_status")
-        b.ExportOutput(self.encoder.get_output_port(), "status")
+        b.ExportOutput(self.encoder.GetOutputPort("status"), "status")
         b.BuildInto(self)
         self.set_name("simulated_robot_lcm")
         self.sim = robot.sim
