@@ -19,6 +19,7 @@ SUBCOMMANDS = {
                    "run a scenario's controller system in real time against the robot over LCM"),
     "robot-sim": ("dreamer_drake.robot_sim_process",
                   "the simulated robot behind the LCM channels, in real time"),
+    "sweep": ("dreamer_drake.sweep.command", "run a sweep of perturbed scenario runs on Dask"),
     "link-status": ("dreamer_drake.hardware.link_monitor",
                     "show the live state of the LCM link (rates, latency, drops, watchdogs)"),
 }

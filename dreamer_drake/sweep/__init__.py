@@ -1,0 +1,1 @@
+"""Sweeps: many perturbed runs of one scenario on Dask (`dreamer-drake sweep`)."""
