@@ -1,0 +1,142 @@
+"""A hostile robot for tests and rehearsals: plays the robot's side of the link against
+`dreamer-drake controller` and throws faults at it, then reports what came back.
+
+    python -m dreamer_drake.hardware.adversary --lcm-url URL [--valid-s 1.5]
+        [--attack-s 1.0] [--recover-s 1.0] [--listen-s 0.3] [--flood 10000]
+        [--report-json PATH]
+
+Phases (wall clock): valid standing statuses at 1 kHz for --valid-s; then, for
+--attack-s, valid statuses go on; at its start it sends 100 statuses stamped +1000 s,
+100 with a sequence 10^9 ahead, one of each malformed form (wrong fingerprint, half length,
+12 bytes, 300 random bytes, a joint count that does not fit, trailing bytes) and a
+flood of --flood random packets spread over the phase; valid statuses again for
+--recover-s; then nothing, listening for --listen-s. It records every command's
+arrival, mode and whether its torques are finite. The report (JSON) gives the
+figures, among them `damp_after_last_status_ms`: the time from the last status sent
+to the first DAMP command received (the controller's watchdog bound on the wire).
+"""
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+
+def standing_status(sequence: int, utime: int):
+    """A status of a robot at rest: joints at 0, gravity on the accelerometer, motors
+    enabled."""
+    from dreamer_drake.hardware.messages import status_from_bundle
+    from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
+    x = np.zeros(SENSOR_BUNDLE_SIZE)
+    x[SENSOR_BUNDLE.accelerometer] = (0.0, 0.0, 9.81)
+    x[SENSOR_BUNDLE.motor_enable] = 1.0
+    return status_from_bundle(x, utime=utime, sequence=sequence)
+
+
+def malformed_forms(good: bytes, rng) -> list:
+    counted = bytearray(good)
+    counted[24:28] = (14).to_bytes(4, "big")
+    return [b"\xff" * 8 + good[8:], good[:len(good) // 2], good[:12], rng.bytes(300),
+            bytes(counted), good + b"\x00"]
+
+
+def main(argv=None) -> int:
+    import lcm as lcm_module
+    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+    from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN
+    from dreamer_drake.hardware.guard import received
+    from dreamer_drake.hardware.lcmtypes import dreamer_command_t
+    from dreamer_drake.hardware.messages import COMMAND_CHANNEL, STATUS_CHANNEL
+    p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)
+    p.add_argument("--valid-s", type=float, default=1.5)
+    p.add_argument("--attack-s", type=float, default=1.0)
+    p.add_argument("--recover-s", type=float, default=1.0)
+    p.add_argument("--listen-s", type=float, default=0.3)
+    p.add_argument("--flood", type=int, default=10000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report-json")
+    args = p.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    lc = lcm_module.LCM(args.lcm_url)
+    commands = []  # (arrival, mode, finite, phase)
+    phase = {"now": "valid"}
+
+    def on_command(channel, data):
+        msg = received(dreamer_command_t, data)
+        if msg.error is None:
+            commands.append((time.perf_counter(), int(msg.mode),
+                             bool(np.all(np.isfinite(msg.torque))), phase["now"]))
+    lc.subscribe(COMMAND_CHANNEL, on_command)
+    sent = {"valid": 0, "forged_time": 0, "forged_sequence": 0, "malformed": 0, "flood": 0}
+    t0 = time.perf_counter()
+    t_attack = t0 + args.valid_s
+    t_recover = t_attack + args.attack_s
+    t_quiet = t_recover + args.recover_s
+    t_end = t_quiet + args.listen_s
+    seq, next_status = 0, t0
+    forged = 0
+    flood_left = args.flood
+    forms = None
+    last_status = None
+    while True:
+        now = time.perf_counter()
+        if now >= t_end:
+            break
+        phase["now"] = ("valid" if now < t_attack else "attack" if now < t_recover else
+                        "recover" if now < t_quiet else "quiet")
+        if now >= next_status and now < t_quiet:
+            seq += 1
+            data = standing_status(seq, int((now - t0) * 1e6)).encode()
+            lc.publish(STATUS_CHANNEL, data)
+            sent["valid"] += 1
+            last_status = time.perf_counter()
+            next_status += 0.001
+            if phase["now"] == "attack":
+                if forms is None:
+                    forms = malformed_forms(data, rng)
+                    for bad in forms:
+                        lc.publish(STATUS_CHANNEL, bad)
+                    sent["malformed"] += len(forms)
+                while forged < 100:  # all at the attack's start, between two valid ones
+                    lc.publish(STATUS_CHANNEL, standing_status(
+                        seq + 1 + forged, int((now - t0 + 1000.0) * 1e6)).encode())
+                    lc.publish(STATUS_CHANNEL, standing_status(
+                        seq + 10 ** 9 + forged, int((now - t0) * 1e6)).encode())
+                    sent["forged_time"] += 1
+                    sent["forged_sequence"] += 1
+                    forged += 1
+                # The flood, spread evenly over the phase.
+                due = int(args.flood * min(1.0, (now - t_attack) / args.attack_s))
+                while args.flood - flood_left < due:
+                    lc.publish(STATUS_CHANNEL, rng.bytes(int(rng.integers(1, 600))))
+                    flood_left -= 1
+                    sent["flood"] += 1
+        wait = max(0.0, min(next_status, t_end) - time.perf_counter())
+        try:
+            lc.handle_timeout(max(0, int(wait * 1000)))
+        except OSError:
+            pass
+    damp = [a for a, mode, _, ph in commands if ph == "quiet" and mode == MODE_DAMP]
+    by_phase = {}
+    for _, mode, finite, ph in commands:
+        d = by_phase.setdefault(ph, {"commands": 0, "run": 0, "nonfinite": 0})
+        d["commands"] += 1
+        d["run"] += mode == MODE_RUN
+        d["nonfinite"] += not finite
+    report = {"sent": sent, "commands": by_phase,
+              "damp_after_last_status_ms": None if not damp or last_status is None
+              else 1e3 * (damp[0] - last_status)}
+    print(json.dumps(report), flush=True)
+    if args.report_json:
+        with open(args.report_json, "w") as f:
+            json.dump(report, f)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
