@@ -18,7 +18,6 @@ to the first DAMP command received (the controller's watchdog bound on the wire)
 
 import argparse
 import json
-import math
 import sys
 import time
 
