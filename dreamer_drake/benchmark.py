@@ -90,6 +90,53 @@ def _inequality_qp_figures(model, ticks):
     return result
 
 
+def _qp_solver_figures(model, n_states):
+    """The inequality QP's solve (InequalityQp.Solve, every stage) per tick, DAQP and
+    Clarabel on the same problems in one run, alternating: the problems the
+    slope_16deg.yaml controller options build on states in range where the
+    hierarchy's torque breaks a bound."""
+    import dataclasses
+    from pathlib import Path
+    from dreamer_drake.controller.inequality_qp import InequalityQp
+    from dreamer_drake.scenario.run import make_skills
+    from dreamer_drake.scenario.scenario import load_scenario
+    scenario = load_scenario(Path(__file__).resolve().parents[1] / "diagrams" /
+                             "slope_16deg.yaml")
+    skill = make_skills(scenario)["kinesthetic_steep"]
+    control = WholeBodyControl(model, inequality_qp=scenario.inequality_qp,
+                               hand_force_observer=scenario.hand_force_observer)
+    problems = []
+    solve = control.inequality_qp.Solve
+
+    def record(*args):
+        problems.append(args)
+        return solve(*args)
+
+    control.inequality_qp.Solve = record
+    for q, v in _states_in_range(model, n_states, seed=2):
+        control.Compute(q, v, FLAT, skill, 20.0, ControllerMemory())
+    qps = {name: InequalityQp(model, control.limits,
+                              dataclasses.replace(scenario.inequality_qp, solver=name))
+           for name in ("daqp", "clarabel")}
+    times = {name: [] for name in qps}
+    for _ in range(2):  # the first pass warms both up
+        for name in times:
+            times[name].clear()
+        for p in problems:
+            for name, qp in qps.items():
+                t0 = time.perf_counter()
+                qp.Solve(*p)
+                times[name].append(time.perf_counter() - t0)
+    out = {"problems": len(problems), "states": n_states,
+           "stages_mean": float(np.mean([1 + len(p[1]) for p in problems]))}
+    for name, t in times.items():
+        us = np.array(t) * 1e6
+        out[f"{name}_median_us"] = float(np.median(us))
+        out[f"{name}_p99_us"] = float(np.percentile(us, 99))
+    out["speedup_median"] = out["clarabel_median_us"] / out["daqp_median_us"]
+    return out
+
+
 def _hand_force_observer_figures(model, ticks):
     """Tick time with the hand force observer off and on (paper skill): on nominal
     states, and on states with the hip and the elbow at their upper limits (the hard-
@@ -262,6 +309,7 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
     result["joint_limit_level"] = _joint_limit_level_figures(model, max(200, ticks // 4))
     result["contact_force_level"] = _contact_force_level_figures(model, max(200, ticks // 4))
     result["inequality_qp"] = _inequality_qp_figures(model, max(200, ticks // 4))
+    result["inequality_qp_solvers"] = _qp_solver_figures(model, 60 if quick else 250)
     result["hand_force_observer"] = _hand_force_observer_figures(model, max(200, ticks // 4))
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
@@ -326,6 +374,13 @@ def _print(r):
               f"% of the states, {qp['stages_mean']:.2f} stages on average): median "
               f"{qp['median_us_off']:.0f} us off, {qp['median_us_on']:.0f} us on "
               f"(p99 {qp['p99_us_on']:.0f})")
+    qs = r.get("inequality_qp_solvers")
+    if qs:
+        print(f"inequality QP solve per tick (slope_16deg options, {qs['problems']} "
+              f"problems, {qs['stages_mean']:.1f} stages on average; same run): DAQP median "
+              f"{qs['daqp_median_us']:.0f} us, p99 {qs['daqp_p99_us']:.0f} us; Clarabel median "
+              f"{qs['clarabel_median_us']:.0f} us, p99 {qs['clarabel_p99_us']:.0f} us "
+              f"(x{qs['speedup_median']:.1f})")
     ho = r.get("hand_force_observer")
     if ho:
         print(f"hand force observer (paper skill): median {ho['median_us_off']:.0f} us off, "
