@@ -34,6 +34,8 @@ import time
 import numpy as np
 
 from dreamer_drake.constraints import MakeDreamerConstraints
+from dreamer_drake.controller.control_status import (  # noqa: F401 (re-exported)
+    FEASIBLE_RTOL, ControlResult, ControlStatus, ControllerMemory, LevelStatus)
 from dreamer_drake.controller.contact_force_level import (
     ContactForceLevel, ContactForceLevelConfig)
 from dreamer_drake.controller.inequality_qp import InequalityQp, InequalityQpConfig
@@ -46,7 +48,9 @@ from dreamer_drake.controller.torque_limit_level import (
 from dreamer_drake.controller.torque_limits import limit_by_priority
 from dreamer_drake.controller.traction_control import TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
-from dreamer_drake.dynamics.constrained_dynamics import pinv_psd
+from dreamer_drake.controller.compiled_hierarchy import compiled_hierarchy
+from dreamer_drake.dynamics.constrained_dynamics import BACKENDS, pinv_psd
+from dreamer_drake import _core
 from dreamer_drake.dynamics.hand_force_observer import (
     HandForceObserver, HandForceObserverConfig, HandForceObserverState)
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
@@ -54,102 +58,6 @@ from dreamer_drake.tasks import PostureTask, TickData
 
 # Damping (N m s/rad) of the traction control on a wheel's slip.
 DEFAULT_SLIP_DAMPING = 0.5
-
-# A level is feasible when nothing was truncated and the model predicts it gets the
-# commanded acceleration: |xdd_pred - u| <= FEASIBLE_RTOL (|u| + 1e-3).
-FEASIBLE_RTOL = 1e-3
-
-
-@dataclass
-class LevelStatus:
-    name: str
-    dim: int
-    error_norm: float  # |e| of the level's tasks (stacked)
-    rank: int  # singular values of Lambda*^-1 at or over the threshold (dim: none under)
-    sigma_min: float  # smallest singular value of Lambda*^-1 = J* phi* J*^T
-    feasible: bool
-    torque_scale: float = 1.0  # alpha_k of the torque limiter (1: not limited)
-
-
-@dataclass
-class ControlStatus:
-    t: float = 0.0
-    valid: bool = True  # False: the input was unusable and the safe torque was sent
-    fault: str = ""
-    levels: list = field(default_factory=list)
-    saturated: bool = False  # the torque limiter acted
-    # Motors the joint-limit guard acted on this tick (ACTUATED_JOINTS names).
-    joint_limit_guard: tuple = ()
-    # Joints whose acceleration the joint-limit level saturated this tick (names).
-    joint_limits_saturated: tuple = ()
-    # The wheel force bounds the contact-force level held this tick, e.g.
-    # 'wheel_1.normal' (the least load), 'wheel_2.traction' (the friction
-    # cone).
-    contact_bounds_held: tuple = ()
-    # Motors the torque-limit level held at their limit this tick (ACTUATED_JOINTS).
-    torque_limits_held: tuple = ()
-    passes: int = 1  # hierarchy passes this tick (the active set of _ActiveSet)
-    # The inequality QP's stages solved this tick (inequality_qp.py; 0: the hierarchy's
-    # torque met every bound, or the QP is off), its largest weighted violation of a
-    # bound left (0: all met) and whether a stage's solve failed (stage 0: the
-    # hierarchy's torque and the torque limiter were sent; a level's: that level and
-    # the ones below got the stage above's torque).
-    qp_stages: int = 0
-    qp_violation: float = 0.0
-    qp_failed: bool = False
-    clipped: bool = False  # even the first level alone exceeded the limits
-    # Per wheel, the slip the state implies (rad/s of wheel speed; traction_control.py).
-    wheel_slip: tuple = ()
-    # Per wheel, the load the model predicts for the torque sent (N, -lambda_n of its
-    # normal row; NaN for a wheel without one): compare the plant's contact force.
-    # (12 us a tick where the inequality QP has not already built the map: ~1 %.)
-    wheel_loads: tuple = ()
-    # The external force estimated at the hand (world, N; hand_force_observer.py),
-    # empty while the observer is off.
-    hand_force: tuple = ()
-
-    def __deepcopy__(self, memo):
-        # A status is made fresh every tick and never changed after it is published,
-        # so the copies Drake makes of abstract state values can share it (a deep copy
-        # costs ~40 us a tick).
-        return self
-
-    def level(self, name: str) -> LevelStatus:
-        for s in self.levels:
-            if s.name == name:
-                return s
-        raise KeyError(f"no level '{name}' in the status; levels are {[s.name for s in self.levels]}")
-
-
-@dataclass
-class ControlResult:
-    tau: np.ndarray  # (12,) motor torques, ACTUATED_JOINTS order
-    status: ControlStatus
-    dynamics: object = None  # ConstrainedDynamics of the tick (None on a fault)
-    level_torques: list = field(default_factory=list)
-    commands: list = field(default_factory=list)  # u_k per level
-    jacobians: list = field(default_factory=list)  # J_k per level
-    # Per level, its tasks' TaskKinematics (a function of the state only: the active
-    # set's later passes reuse them).
-    kinematics: list = field(default_factory=list)
-    drifts: list = field(default_factory=list)  # J̇_k v per level
-    # The torque of the saturated joints' level (joint_limit_level.py), None: no joint
-    # saturated. Part of tau; first in priority for the torque limiter.
-    saturation_torque: np.ndarray | None = None
-
-    def PredictedAccelerations(self) -> np.ndarray:
-        """The control model's constrained accelerations under tau."""
-        return self.dynamics.Accelerations(self.tau)
-
-
-@dataclass
-class ControllerMemory:
-    """What the controller carries from tick to tick: the posture law's P history,
-    the hand force observer's filters and the torque sent last."""
-    projectors: dict = field(default_factory=dict)
-    hand_force: HandForceObserverState = field(default_factory=HandForceObserverState)
-    last_tau: np.ndarray | None = None
-
 
 class WholeBodyControl:
     """Computes the 12 motor torques for a state, terrain normals and a skill."""
@@ -170,7 +78,11 @@ class WholeBodyControl:
                  contact_forces: ContactForceLevelConfig | None = None,
                  torque_limits: TorqueLimitLevelConfig | None = None,
                  inequality_qp: InequalityQpConfig | None = None,
-                 hand_force_observer: HandForceObserverConfig | None = None):
+                 hand_force_observer: HandForceObserverConfig | None = None,
+                 backend: str = "compiled"):
+        if backend not in BACKENDS:
+            raise ValueError(f"controller backend '{backend}' unknown, allowed {list(BACKENDS)}")
+        self.backend = backend
         self.model = model
         self.hand_force = HandForceObserver(model, hand_force_observer)
         self.joint_limit_level = JointLimitLevel(model, joint_limits)
@@ -261,7 +173,8 @@ class WholeBodyControl:
         if timing is not None:
             t1 = time.perf_counter()
             timing["model_and_constraints"] = t1 - t0
-        dyn = CalcConstrainedDynamics(m.plant, m.context, m.U, rows.J, rows.Jdot_v)
+        dyn = CalcConstrainedDynamics(m.plant, m.context, m.U, rows.J, rows.Jdot_v,
+                                      self.backend)
         if timing is not None:
             t2 = time.perf_counter()
             timing["constrained_dynamics"] = t2 - t1
@@ -303,8 +216,9 @@ class WholeBodyControl:
         if self.apply_torque_limits:
             first = ([guard] if guarded.size else []) + \
                 ([result.saturation_torque] if result.saturation_torque is not None else [])
-            tau, alphas, clipped = limit_by_priority(first + result.level_torques,
-                                                     self.limits)
+            limit = _core.limit_by_priority if self.backend == "compiled" \
+                else limit_by_priority
+            tau, alphas, clipped = limit(first + result.level_torques, self.limits)
             alphas = alphas[len(first):]
             for st, alpha in zip(result.status.levels, alphas):
                 st.torque_scale = float(alpha)
@@ -329,6 +243,15 @@ class WholeBodyControl:
 
     def _Hierarchy(self, tick, dyn, skill, memory, saturated, kinematics=None,
                    held_motors=None) -> ControlResult:
+        """One pass of Algorithm 1 on the configured backend (see _HierarchyReference)."""
+        if self.backend == "compiled":
+            return compiled_hierarchy(self, tick, dyn, skill, memory, saturated,
+                                      kinematics, held_motors)
+        return self._HierarchyReference(tick, dyn, skill, memory, saturated, kinematics,
+                                        held_motors)
+
+    def _HierarchyReference(self, tick, dyn, skill, memory, saturated, kinematics=None,
+                            held_motors=None) -> ControlResult:
         """One pass of Algorithm 1 over the skill's levels, below the saturated rows'
         level when `saturated` (G, r) is given: rows G phi* tau = r in the levels'
         torque-space form (xdd = G phi* tau + a): the joints held at their acceleration

@@ -23,7 +23,12 @@ import functools
 
 import numpy as np
 
+from dreamer_drake import _core
+
 RELATIVE_RANK_TOL = 1e-10
+# The implementations of the operators: the compiled core (cpp/constrained_dynamics.cpp)
+# and this module's numpy code, the reference it is tested against.
+BACKENDS = ("compiled", "reference")
 
 
 def pinv_psd(S: np.ndarray, rel_tol: float = RELATIVE_RANK_TOL):
@@ -101,11 +106,33 @@ class ConstrainedDynamics:
         return L @ tau + l0
 
 
-def CalcConstrainedDynamics(plant, context, U, J_c, Jdot_c_v) -> ConstrainedDynamics:
-    """All operators at the plant's state in `context` for the given constraint rows."""
+def CalcConstrainedDynamics(plant, context, U, J_c, Jdot_c_v,
+                            backend: str = "compiled") -> ConstrainedDynamics:
+    """All operators at the plant's state in `context` for the given constraint rows.
+    Raises np.linalg.LinAlgError when the mass matrix is not positive definite."""
     A = plant.CalcMassMatrix(context)
     b = plant.CalcBiasTerm(context)
     g = -plant.CalcGravityGeneralizedForces(context)
+    if backend == "compiled":
+        return _compiled(A, b, g, U, J_c, Jdot_c_v)
+    if backend != "reference":
+        raise ValueError(f"backend '{backend}' unknown, allowed {list(BACKENDS)}")
+    return _reference(A, b, g, U, J_c, Jdot_c_v)
+
+
+def _compiled(A, b, g, U, J_c, Jdot_c_v) -> ConstrainedDynamics:
+    J_c = np.ascontiguousarray(J_c, float).reshape(-1, A.shape[0])
+    out = _core.constrained_dynamics(A, b, g, U, J_c, np.asarray(Jdot_c_v, float))
+    if not out[0]:
+        raise np.linalg.LinAlgError("Matrix is not positive definite")
+    _, A_inv, Lambda_c, Jbar_c, N_c, rank_c, phi, phi_pinv, rank_phi, UNbar, qdd0, L, l0 = out
+    dyn = ConstrainedDynamics(A, A_inv, b, g, J_c, Jdot_c_v, U, Lambda_c, Jbar_c, N_c,
+                              rank_c, phi, phi_pinv, rank_phi, UNbar, qdd0)
+    dyn.__dict__["constraint_force_map"] = (L, l0)  # the cached_property's slot
+    return dyn
+
+
+def _reference(A, b, g, U, J_c, Jdot_c_v) -> ConstrainedDynamics:
     nv = A.shape[0]
     np.linalg.cholesky(A)  # raises if the mass matrix is not positive definite
     A_inv = np.linalg.inv(A)

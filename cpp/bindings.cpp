@@ -1,0 +1,164 @@
+// Python bindings of the compiled whole-body control core (dreamer_drake._core).
+// Array arguments are numpy float64 arrays (C order maps without a copy).
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <optional>
+
+#include "constrained_dynamics.h"
+#include "hierarchy.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using dreamer::Mat;
+using dreamer::MatRef;
+using dreamer::Vec;
+using dreamer::VecRef;
+
+namespace {
+
+nb::tuple CalcDynamics(const MatRef& A, const VecRef& b, const VecRef& g, const MatRef& U,
+                       const MatRef& J_c, const VecRef& Jdot_c_v) {
+  dreamer::ConstrainedDynamics d = dreamer::CalcConstrainedDynamics(A, b, g, U, J_c, Jdot_c_v);
+  if (!d.mass_matrix_ok) return nb::make_tuple(false);
+  return nb::make_tuple(true, std::move(d.A_inv), std::move(d.Lambda_c), std::move(d.Jbar_c),
+                        std::move(d.N_c), d.constraint_rank, std::move(d.phi_star),
+                        std::move(d.phi_star_pinv), d.phi_star_rank, std::move(d.UNbar),
+                        std::move(d.qdd0), std::move(d.L), std::move(d.l0));
+}
+
+dreamer::LevelInput TaskLevel(Mat J, Vec Jdot_v, Vec u, Vec e, Vec yields, Vec mask,
+                              double threshold) {
+  dreamer::LevelInput in;
+  in.J = std::move(J);
+  in.Jdot_v = std::move(Jdot_v);
+  in.u = std::move(u);
+  in.e = std::move(e);
+  in.yields = std::move(yields);
+  in.mask = std::move(mask);
+  in.threshold = threshold;
+  return in;
+}
+
+dreamer::LevelInput PostureLevel(Mat J, Vec Jdot_v, Vec yields, Vec mask, double threshold,
+                                 int law, Vec eps, Vec eps_dot, Vec xdd_goal, double kp,
+                                 double kd, std::optional<Mat> S,
+                                 std::optional<dreamer::ProjectorHistory> history,
+                                 double filter_tau) {
+  dreamer::LevelInput in;
+  in.J = std::move(J);
+  in.Jdot_v = std::move(Jdot_v);
+  in.yields = std::move(yields);
+  in.mask = std::move(mask);
+  in.threshold = threshold;
+  if (law < 0 || law > 2) throw nb::value_error("posture law must be 0, 1 or 2");
+  in.posture = static_cast<dreamer::PostureLaw>(law);
+  in.eps = std::move(eps);
+  in.eps_dot = std::move(eps_dot);
+  in.xdd_goal = std::move(xdd_goal);
+  in.kp = kp;
+  in.kd = kd;
+  if (S) in.S = std::move(*S);
+  if (in.posture == dreamer::PostureLaw::kProjection && in.S.rows() != in.J.rows())
+    throw nb::value_error("the projection law needs S with one row per posture joint");
+  if (history) in.history = std::move(*history);
+  in.filter_tau = filter_tau;
+  return in;
+}
+
+dreamer::HierarchyOutput Hierarchy(const MatRef& phi, const MatRef& phi_pinv,
+                                   const MatRef& UNbar, const VecRef& qdd0,
+                                   std::optional<Vec> qdd_ext,
+                                   const std::vector<dreamer::LevelInput>& levels,
+                                   std::optional<Mat> G_sat, std::optional<Vec> r_sat,
+                                   const std::vector<int>& held_level,
+                                   const std::vector<int>& held_motor, const Vec& held_value,
+                                   double t) {
+  const Eigen::Index nu = phi.rows(), nv = UNbar.rows();
+  if (phi.cols() != nu || phi_pinv.rows() != nu || phi_pinv.cols() != nu ||
+      UNbar.cols() != nu || qdd0.size() != nv)
+    throw nb::value_error("phi*, phi*^+, UNbar and qdd0 sizes do not agree");
+  for (const auto& l : levels) {
+    const Eigen::Index d = l.J.rows();
+    if (l.J.cols() != nv || l.Jdot_v.size() != d || l.yields.size() != d || l.mask.size() != d)
+      throw nb::value_error("a level's J, J̇v, yields and mask sizes do not agree");
+    if (l.posture == dreamer::PostureLaw::kNone && (l.u.size() != d || l.e.size() != d))
+      throw nb::value_error("a level's command has the wrong size");
+    if (l.posture != dreamer::PostureLaw::kNone &&
+        (l.eps.size() != d || l.eps_dot.size() != d || l.xdd_goal.size() != d))
+      throw nb::value_error("a posture level's error has the wrong size");
+  }
+  if (G_sat.has_value() != r_sat.has_value() ||
+      (G_sat && (G_sat->cols() != nu || G_sat->rows() != r_sat->size())))
+    throw nb::value_error("held rows G and r do not agree");
+  if (held_level.size() != held_motor.size() ||
+      static_cast<Eigen::Index>(held_level.size()) != held_value.size())
+    throw nb::value_error("held motors: level, motor and value lists differ in length");
+  for (int m : held_motor)
+    if (m < 0 || m >= nu) throw nb::value_error("held motor index out of range");
+  if (qdd_ext && qdd_ext->size() != nv) throw nb::value_error("qdd_ext has the wrong size");
+  return dreamer::RunHierarchy(phi, phi_pinv, UNbar, qdd0, qdd_ext ? &*qdd_ext : nullptr,
+                               levels, G_sat ? &*G_sat : nullptr, r_sat ? &*r_sat : nullptr,
+                               held_level, held_motor, held_value, t);
+}
+
+nb::tuple Limit(const std::vector<Vec>& level_torques, const Vec& limits) {
+  for (const auto& v : level_torques)
+    if (v.size() != limits.size()) throw nb::value_error("a level torque has the wrong size");
+  dreamer::LimitResult r = dreamer::LimitByPriority(level_torques, limits);
+  return nb::make_tuple(std::move(r.tau), std::move(r.alphas), r.clipped);
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+  m.doc() = "The compiled whole-body control core (docs/design.md, 'The compiled core').";
+
+  nb::class_<dreamer::ProjectorHistory>(m, "ProjectorHistory")
+      .def(nb::init<>())
+      .def_ro("t", &dreamer::ProjectorHistory::t)
+      .def_ro("rank", &dreamer::ProjectorHistory::rank)
+      .def_prop_ro("P", [](const dreamer::ProjectorHistory& h) -> std::optional<Mat> {
+        return h.has_P ? std::optional<Mat>(h.P) : std::nullopt; })
+      .def_prop_ro("P_dot", [](const dreamer::ProjectorHistory& h) -> std::optional<Mat> {
+        return h.has_P ? std::optional<Mat>(h.P_dot) : std::nullopt; })
+      .def_prop_ro("P_ddot", [](const dreamer::ProjectorHistory& h) -> std::optional<Mat> {
+        return h.has_P ? std::optional<Mat>(h.P_ddot) : std::nullopt; })
+      .def("__copy__", [](const dreamer::ProjectorHistory& h) { return h; })
+      .def("__deepcopy__", [](const dreamer::ProjectorHistory& h, nb::handle) { return h; });
+
+  nb::class_<dreamer::LevelInput>(m, "LevelInput");
+
+  nb::class_<dreamer::LevelOutput>(m, "LevelOutput")
+      .def_ro("tau", &dreamer::LevelOutput::tau)
+      .def_ro("u", &dreamer::LevelOutput::u)
+      .def_ro("error_norm", &dreamer::LevelOutput::error_norm)
+      .def_ro("rank", &dreamer::LevelOutput::rank)
+      .def_ro("sigma_min", &dreamer::LevelOutput::sigma_min)
+      .def_ro("feasible", &dreamer::LevelOutput::feasible)
+      .def_ro("history", &dreamer::LevelOutput::history);
+
+  nb::class_<dreamer::HierarchyOutput>(m, "HierarchyOutput")
+      .def_ro("tau", &dreamer::HierarchyOutput::tau)
+      .def_ro("has_saturation", &dreamer::HierarchyOutput::has_saturation)
+      .def_ro("saturation_torque", &dreamer::HierarchyOutput::saturation_torque)
+      .def_ro("levels", &dreamer::HierarchyOutput::levels);
+
+  m.def("constrained_dynamics", &CalcDynamics, "A"_a, "b"_a, "g"_a, "U"_a, "J_c"_a,
+        "Jdot_c_v"_a,
+        "(ok, A_inv, Lambda_c, Jbar_c, N_c, rank_c, phi*, phi*^+, rank_phi, UNbar, qdd0, L, "
+        "l0); ok False (alone) when A is not positive definite.");
+  m.def("task_level", &TaskLevel, "J"_a, "Jdot_v"_a, "u"_a, "e"_a, "yields"_a, "mask"_a,
+        "threshold"_a);
+  m.def("posture_level", &PostureLevel, "J"_a, "Jdot_v"_a, "yields"_a, "mask"_a,
+        "threshold"_a, "law"_a, "eps"_a, "eps_dot"_a, "xdd_goal"_a, "kp"_a, "kd"_a,
+        "S"_a.none(), "history"_a.none(), "filter_tau"_a);
+  m.def("hierarchy", &Hierarchy, "phi"_a, "phi_pinv"_a, "UNbar"_a, "qdd0"_a,
+        "qdd_ext"_a.none(), "levels"_a, "G_sat"_a.none(), "r_sat"_a.none(), "held_level"_a,
+        "held_motor"_a, "held_value"_a, "t"_a);
+  m.def("limit_by_priority", &Limit, "level_torques"_a, "limits"_a,
+        "(tau, alphas, clipped): controller/torque_limits.py's limiter.");
+}
