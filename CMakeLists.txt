@@ -20,7 +20,8 @@ nanobind_add_module(_core NB_STATIC
   cpp/bindings.cpp
   cpp/constrained_dynamics.cpp
   cpp/hierarchy.cpp
-  cpp/linalg.cpp)
+  cpp/linalg.cpp
+  cpp/wheel_contact.cpp)
 target_include_directories(_core PRIVATE cpp)
 target_link_libraries(_core PRIVATE Eigen3::Eigen)
 # Deterministic arithmetic the reference can be compared with: no fast-math.

@@ -10,6 +10,7 @@
 
 #include "constrained_dynamics.h"
 #include "hierarchy.h"
+#include "wheel_contact.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -112,6 +113,21 @@ nb::tuple Limit(const std::vector<Vec>& level_torques, const Vec& limits) {
   return nb::make_tuple(std::move(r.tau), std::move(r.alphas), r.clipped);
 }
 
+nb::tuple WheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatRef& J_spatial,
+                       const VecRef& bias_spatial, const VecRef& omega, const VecRef& normal,
+                       const VecRef& v, double radius) {
+  if (R_WF.rows() != 3 || R_WF.cols() != 3 || p_WC.size() != 3 || J_spatial.rows() != 6 ||
+      J_spatial.cols() != v.size() || bias_spatial.size() != 6 || omega.size() != 3 ||
+      normal.size() != 3)
+    throw nb::value_error("wheel contact: argument sizes do not agree");
+  dreamer::WheelContact k = dreamer::CalcWheelContact(R_WF, p_WC, J_spatial, bias_spatial,
+                                                      omega, normal, v, radius);
+  if (!k.error.empty()) throw nb::value_error(k.error.c_str());
+  return nb::make_tuple(Vec(k.centre), Vec(k.axle), Vec(k.normal), Vec(k.contact),
+                        Vec(k.rolling_dir), std::move(k.J_centre), std::move(k.J_contact),
+                        Vec(k.bias_centre), k.rolling_Jdot_v, k.normal_Jdot_v);
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -159,6 +175,10 @@ NB_MODULE(_core, m) {
   m.def("hierarchy", &Hierarchy, "phi"_a, "phi_pinv"_a, "UNbar"_a, "qdd0"_a,
         "qdd_ext"_a.none(), "levels"_a, "G_sat"_a.none(), "r_sat"_a.none(), "held_level"_a,
         "held_motor"_a, "held_value"_a, "t"_a);
+  m.def("wheel_contact", &WheelContact, "R_WF"_a, "p_WC"_a, "J_spatial"_a, "bias_spatial"_a,
+        "omega"_a, "normal"_a, "v"_a, "radius"_a,
+        "(centre, axle, normal, contact, rolling_dir, J_centre, J_contact, bias_centre, "
+        "rolling_Jdot_v, normal_Jdot_v) of one wheel; ValueError on degenerate geometry.");
   m.def("limit_by_priority", &Limit, "level_torques"_a, "limits"_a,
         "(tau, alphas, clipped): controller/torque_limits.py's limiter.");
 }

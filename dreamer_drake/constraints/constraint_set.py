@@ -44,14 +44,14 @@ class StackedConstraints:
 
 
 class ConstraintSet:
-    def __init__(self, model, constraints: list[Constraint]):
+    def __init__(self, model, constraints: list[Constraint], backend: str = "compiled"):
         names = [c.name for c in constraints]
         if len(set(names)) != len(names):
             raise ValueError(f"constraint names must be unique, got {names}")
         self._model = model
         self._constraints = list(constraints)
         self._active = {n: True for n in names}
-        self._wheels = [WheelContactPoint(model, i) for i in range(len(WHEEL_JOINTS))]
+        self._wheels = [WheelContactPoint(model, i, backend) for i in range(len(WHEEL_JOINTS))]
 
     @property
     def names(self) -> list:
@@ -81,9 +81,10 @@ class ConstraintSet:
                                   [n for n, _ in rows], kin)
 
 
-def MakeDreamerConstraints(model) -> ConstraintSet:
-    """The paper's 7 rows: wire, three rolling, three normal."""
+def MakeDreamerConstraints(model, backend: str = "compiled") -> ConstraintSet:
+    """The paper's 7 rows: wire, three rolling, three normal (the wheels' kinematics on
+    the compiled core or the numpy reference)."""
     wheels = range(len(WHEEL_JOINTS))
     return ConstraintSet(model, [WireConstraint(model)]
                          + [WheelRollingConstraint(i) for i in wheels]
-                         + [WheelNormalConstraint(i) for i in wheels])
+                         + [WheelNormalConstraint(i) for i in wheels], backend)

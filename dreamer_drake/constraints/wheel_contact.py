@@ -21,6 +21,7 @@ import math
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from dreamer_drake import _core
 from dreamer_drake.model.robot_indices import WHEEL_JOINTS
 from dreamer_drake.vec3 import cross
 
@@ -49,7 +50,8 @@ def _unit(x, what):
 class WheelContactPoint:
     """Evaluates WheelContactKinematics of one wheel of the control model."""
 
-    def __init__(self, model, wheel: int):
+    def __init__(self, model, wheel: int, backend: str = "compiled"):
+        self.backend = backend
         self.wheel = wheel
         self.name = WHEEL_JOINTS[wheel]
         self.body = model.wheel_bodies[wheel]
@@ -59,6 +61,26 @@ class WheelContactPoint:
         self._world = model.plant.world_frame()
 
     def Evaluate(self, context, normal: np.ndarray, v: np.ndarray) -> WheelContactKinematics:
+        if self.backend == "compiled":
+            return self._EvaluateCompiled(context, normal, v)
+        return self._EvaluateReference(context, normal, v)
+
+    def _EvaluateCompiled(self, context, normal, v) -> WheelContactKinematics:
+        """The frame's origin quantities from Drake, the contact geometry in the core
+        (cpp/wheel_contact.cpp): the point's Jacobian and bias shifted from the centre."""
+        plant, W, F = self._plant, self._world, self.frame
+        X_WF = plant.EvalBodyPoseInWorld(context, self.body)
+        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, F,
+                                              np.zeros(3), W, W)
+        bias = plant.CalcBiasSpatialAcceleration(context, JacobianWrtVariable.kV, F,
+                                                 np.zeros(3), W, W).get_coeffs()
+        omega = plant.EvalBodySpatialVelocityInWorld(context, self.body).rotational()
+        (C, a, n, c, u, J_C, J_c, bias_C, rolling, normal_jv) = _core.wheel_contact(
+            X_WF.rotation().matrix(), X_WF.translation(), J, bias, omega,
+            np.asarray(normal, float), v, self.radius)
+        return WheelContactKinematics(C, a, n, c, u, J_C, J_c, bias_C, rolling, normal_jv)
+
+    def _EvaluateReference(self, context, normal, v) -> WheelContactKinematics:
         plant, W, F = self._plant, self._world, self.frame
         X_WF = plant.EvalBodyPoseInWorld(context, self.body)
         R_WF = X_WF.rotation().matrix()

@@ -93,7 +93,7 @@ class WholeBodyControl:
         self.joint_limit_guard = JointLimitGuard(model, joint_limit_guard)
         self.traction = TractionControl(model)
         self.slip_damping = slip_damping  # N m s/rad on a wheel's slip (traction_control.py)
-        self.constraints = MakeDreamerConstraints(model)
+        self.constraints = MakeDreamerConstraints(model, backend)
         self.wheel_damping = wheel_damping  # N m s/rad, used by the safe output
         self.projector_filter_tau = projector_filter_tau
         self.apply_torque_limits = apply_torque_limits

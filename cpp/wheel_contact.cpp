@@ -1,0 +1,72 @@
+#include "wheel_contact.h"
+
+#include <cmath>
+
+namespace dreamer {
+namespace {
+using V3 = Eigen::Vector3d;
+
+bool Unit(const V3& x, V3* unit, double* norm) {
+  *norm = x.norm();
+  if (!(*norm > 1e-9)) return false;
+  *unit = x / *norm;
+  return true;
+}
+
+Mat Skew(const V3& r) {
+  Mat S(3, 3);
+  S << 0, -r.z(), r.y(), r.z(), 0, -r.x(), -r.y(), r.x(), 0;
+  return S;
+}
+}  // namespace
+
+WheelContact CalcWheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatRef& J_spatial,
+                              const VecRef& bias_spatial, const VecRef& omega_in,
+                              const VecRef& normal, const VecRef& v, double radius) {
+  WheelContact k;
+  const V3 C = p_WC.head<3>();
+  const V3 a = R_WF.col(2);
+  const V3 omega = omega_in.head<3>();
+  V3 n, c_hat, u;
+  double n_norm, s_norm, w_norm;
+  if (!Unit(normal.head<3>(), &n, &n_norm)) {
+    k.error = "degenerate wheel contact geometry: terrain normal has zero length";
+    return k;
+  }
+  const V3 s = n - n.dot(a) * a;
+  if (!Unit(s, &c_hat, &s_norm)) {
+    k.error = "degenerate wheel contact geometry: normal projected on the wheel plane "
+              "(axle parallel to the normal) has zero length";
+    return k;
+  }
+  const V3 w = a.cross(n);
+  if (!Unit(w, &u, &w_norm)) {
+    k.error = "degenerate wheel contact geometry: axle x normal has zero length";
+    return k;
+  }
+  const V3 r = -radius * c_hat;
+  const V3 c = C + r;
+  k.J_centre = J_spatial.bottomRows(3);
+  k.J_contact = k.J_centre - Skew(r) * J_spatial.topRows(3);
+  const V3 alpha_b = bias_spatial.head<3>();
+  const V3 a_b = bias_spatial.tail<3>();
+  const V3 v_m = k.J_contact * v;
+  const V3 a_dot = omega.cross(a);
+  const V3 s_dot = -n.dot(a_dot) * a - n.dot(a) * a_dot;
+  const V3 c_hat_dot = (s_dot - c_hat * c_hat.dot(s_dot)) / s_norm;
+  const V3 w_dot = a_dot.cross(n);
+  const V3 u_dot = (w_dot - u * u.dot(w_dot)) / w_norm;
+  // The contact point's bias less its centripetal term: a_b + alpha_b x r.
+  const V3 acc = a_b + alpha_b.cross(r) - radius * omega.cross(c_hat_dot);
+  k.centre = C;
+  k.axle = a;
+  k.normal = n;
+  k.contact = c;
+  k.rolling_dir = u;
+  k.bias_centre = a_b;
+  k.rolling_Jdot_v = u_dot.dot(v_m) + u.dot(acc);
+  k.normal_Jdot_v = n.dot(a_b);
+  return k;
+}
+
+}  // namespace dreamer

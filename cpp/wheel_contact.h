@@ -1,0 +1,30 @@
+// Kinematics of an omni wheel's ground contact (docs/design.md section 3), from the
+// wheel frame's pose, spatial velocity, spatial Jacobian and bias acceleration at its
+// origin (the wheel centre C):
+//   s = n - (n.a) a,  ĉ = s / |s|,  c = C - R ĉ,  u = (a x n) / |a x n|,
+//   J_c = J_v - [r]x J_w (r = c - C),  bias_c = a_b + alpha_b x r + w x (w x r),
+//   d/dt(u^T v_m) = u̇^T v_m + u^T (bias_c - w x (w x r) - R w x ĉ̇),
+// with ȧ = w x a, ṡ = -(n.ȧ) a - (n.a) ȧ, ĉ̇ = (I - ĉĉ^T) ṡ / |s|,
+// u̇ = (I - uu^T)(ȧ x n) / |a x n|.
+#pragma once
+
+#include <string>
+
+#include "linalg.h"
+
+namespace dreamer {
+
+struct WheelContact {
+  Eigen::Vector3d centre, axle, normal, contact, rolling_dir, bias_centre;
+  Mat J_centre, J_contact;  // (3, nv)
+  double rolling_Jdot_v = 0.0, normal_Jdot_v = 0.0;
+  std::string error;  // non-empty: degenerate geometry, nothing else set
+};
+
+// R_WF, p_WC: the wheel frame's pose; J_spatial (6, nv): rows [w; v] of its origin;
+// bias_spatial: [alpha_b; a_b] at its origin (v̇ = 0); omega: its angular velocity.
+WheelContact CalcWheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatRef& J_spatial,
+                              const VecRef& bias_spatial, const VecRef& omega,
+                              const VecRef& normal, const VecRef& v, double radius);
+
+}  // namespace dreamer
