@@ -2,6 +2,7 @@
 // Array arguments are numpy float64 arrays (C order maps without a copy).
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
@@ -21,14 +22,34 @@ using dreamer::VecRef;
 
 namespace {
 
+// A numpy array that takes over an Eigen object's storage: ~2.5 us cheaper per array
+// than the Eigen type caster's copy, which matters at a dozen arrays a tick.
+template <typename Derived>
+nb::object ToNumpy(Derived&& x) {
+  using Plain = typename std::decay_t<Derived>::PlainObject;
+  auto* held = new Plain(std::forward<Derived>(x));
+  nb::capsule owner(held, [](void* p) noexcept { delete static_cast<Plain*>(p); });
+  if constexpr (Plain::ColsAtCompileTime == 1) {
+    return nb::cast(nb::ndarray<nb::numpy, double, nb::ndim<1>>(
+        held->data(), {static_cast<size_t>(held->size())}, owner));
+  } else {
+    static_assert(Plain::IsRowMajor, "matrices cross as C-ordered arrays");
+    return nb::cast(nb::ndarray<nb::numpy, double, nb::ndim<2>>(
+        held->data(), {static_cast<size_t>(held->rows()), static_cast<size_t>(held->cols())},
+        owner));
+  }
+}
+
 nb::tuple CalcDynamics(const MatRef& A, const VecRef& b, const VecRef& g, const MatRef& U,
                        const MatRef& J_c, const VecRef& Jdot_c_v) {
   dreamer::ConstrainedDynamics d = dreamer::CalcConstrainedDynamics(A, b, g, U, J_c, Jdot_c_v);
   if (!d.mass_matrix_ok) return nb::make_tuple(false);
-  return nb::make_tuple(true, std::move(d.A_inv), std::move(d.Lambda_c), std::move(d.Jbar_c),
-                        std::move(d.N_c), d.constraint_rank, std::move(d.phi_star),
-                        std::move(d.phi_star_pinv), d.phi_star_rank, std::move(d.UNbar),
-                        std::move(d.qdd0), std::move(d.L), std::move(d.l0));
+  return nb::make_tuple(true, ToNumpy(std::move(d.A_inv)), ToNumpy(std::move(d.Lambda_c)),
+                        ToNumpy(std::move(d.Jbar_c)), ToNumpy(std::move(d.N_c)),
+                        d.constraint_rank, ToNumpy(std::move(d.phi_star)),
+                        ToNumpy(std::move(d.phi_star_pinv)), d.phi_star_rank,
+                        ToNumpy(std::move(d.UNbar)), ToNumpy(std::move(d.qdd0)),
+                        ToNumpy(std::move(d.L)), ToNumpy(std::move(d.l0)));
 }
 
 dreamer::LevelInput TaskLevel(Mat J, Vec Jdot_v, Vec u, Vec e, Vec yields, Vec mask,
@@ -110,7 +131,7 @@ nb::tuple Limit(const std::vector<Vec>& level_torques, const Vec& limits) {
   for (const auto& v : level_torques)
     if (v.size() != limits.size()) throw nb::value_error("a level torque has the wrong size");
   dreamer::LimitResult r = dreamer::LimitByPriority(level_torques, limits);
-  return nb::make_tuple(std::move(r.tau), std::move(r.alphas), r.clipped);
+  return nb::make_tuple(ToNumpy(std::move(r.tau)), ToNumpy(std::move(r.alphas)), r.clipped);
 }
 
 nb::tuple WheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatRef& J_spatial,
@@ -123,9 +144,37 @@ nb::tuple WheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatRef& J_s
   dreamer::WheelContact k = dreamer::CalcWheelContact(R_WF, p_WC, J_spatial, bias_spatial,
                                                       omega, normal, v, radius);
   if (!k.error.empty()) throw nb::value_error(k.error.c_str());
-  return nb::make_tuple(Vec(k.centre), Vec(k.axle), Vec(k.normal), Vec(k.contact),
-                        Vec(k.rolling_dir), std::move(k.J_centre), std::move(k.J_contact),
-                        Vec(k.bias_centre), k.rolling_Jdot_v, k.normal_Jdot_v);
+  return nb::make_tuple(ToNumpy(Vec(k.centre)), ToNumpy(Vec(k.axle)), ToNumpy(Vec(k.normal)),
+                        ToNumpy(Vec(k.contact)), ToNumpy(Vec(k.rolling_dir)),
+                        ToNumpy(std::move(k.J_centre)), ToNumpy(std::move(k.J_contact)),
+                        ToNumpy(Vec(k.bias_centre)), k.rolling_Jdot_v, k.normal_Jdot_v);
+}
+
+nb::tuple ContactRowsOf(const MatRef& X0, const MatRef& X1, const MatRef& X2,
+                        const MatRef& J0, const MatRef& J1, const MatRef& J2, const VecRef& b0,
+                        const VecRef& b1, const VecRef& b2, const VecRef& w0, const VecRef& w1,
+                        const VecRef& w2, const MatRef& normals, const VecRef& v,
+                        const VecRef& radii, const VecRef& wire_row,
+                        const std::vector<bool>& active) {
+  const MatRef X[3] = {X0, X1, X2};
+  const MatRef J[3] = {J0, J1, J2};
+  const VecRef b[3] = {b0, b1, b2};
+  const VecRef w[3] = {w0, w1, w2};
+  for (int i = 0; i < 3; ++i)
+    if (X[i].rows() != 3 || X[i].cols() != 4 || J[i].rows() != 6 || J[i].cols() != v.size() ||
+        b[i].size() != 6 || w[i].size() != 3)
+      throw nb::value_error("contact rows: a wheel's argument sizes do not agree");
+  if (normals.rows() != 3 || normals.cols() != 3 || radii.size() != 3 ||
+      wire_row.size() != v.size() || active.size() != 7)
+    throw nb::value_error("contact rows: argument sizes do not agree");
+  dreamer::ContactRows r = dreamer::CalcContactRows(X, J, b, w, normals, v, radii, wire_row,
+                                                    active);
+  if (!r.error.empty()) throw nb::value_error(r.error.c_str());
+  return nb::make_tuple(ToNumpy(std::move(r.J)), ToNumpy(std::move(r.Jdot_v)),
+                        ToNumpy(std::move(r.geometry)), ToNumpy(std::move(r.J_centres)),
+                        ToNumpy(std::move(r.J_contacts)), ToNumpy(std::move(r.bias_centres)),
+                        ToNumpy(std::move(r.rolling_Jdot_v)),
+                        ToNumpy(std::move(r.normal_Jdot_v)));
 }
 
 }  // namespace
@@ -149,8 +198,8 @@ NB_MODULE(_core, m) {
   nb::class_<dreamer::LevelInput>(m, "LevelInput");
 
   nb::class_<dreamer::LevelOutput>(m, "LevelOutput")
-      .def_ro("tau", &dreamer::LevelOutput::tau)
-      .def_ro("u", &dreamer::LevelOutput::u)
+      .def_prop_ro("tau", [](const dreamer::LevelOutput& o) { return ToNumpy(Vec(o.tau)); })
+      .def_prop_ro("u", [](const dreamer::LevelOutput& o) { return ToNumpy(Vec(o.u)); })
       .def_ro("error_norm", &dreamer::LevelOutput::error_norm)
       .def_ro("rank", &dreamer::LevelOutput::rank)
       .def_ro("sigma_min", &dreamer::LevelOutput::sigma_min)
@@ -158,9 +207,10 @@ NB_MODULE(_core, m) {
       .def_ro("history", &dreamer::LevelOutput::history);
 
   nb::class_<dreamer::HierarchyOutput>(m, "HierarchyOutput")
-      .def_ro("tau", &dreamer::HierarchyOutput::tau)
+      .def_prop_ro("tau", [](const dreamer::HierarchyOutput& o) { return ToNumpy(Vec(o.tau)); })
       .def_ro("has_saturation", &dreamer::HierarchyOutput::has_saturation)
-      .def_ro("saturation_torque", &dreamer::HierarchyOutput::saturation_torque)
+      .def_prop_ro("saturation_torque", [](const dreamer::HierarchyOutput& o) {
+        return ToNumpy(Vec(o.saturation_torque)); })
       .def_ro("levels", &dreamer::HierarchyOutput::levels);
 
   m.def("constrained_dynamics", &CalcDynamics, "A"_a, "b"_a, "g"_a, "U"_a, "J_c"_a,
@@ -179,6 +229,11 @@ NB_MODULE(_core, m) {
         "omega"_a, "normal"_a, "v"_a, "radius"_a,
         "(centre, axle, normal, contact, rolling_dir, J_centre, J_contact, bias_centre, "
         "rolling_Jdot_v, normal_Jdot_v) of one wheel; ValueError on degenerate geometry.");
+  m.def("contact_rows", &ContactRowsOf, "X0"_a, "X1"_a, "X2"_a, "J0"_a, "J1"_a, "J2"_a,
+        "b0"_a, "b1"_a, "b2"_a, "w0"_a, "w1"_a, "w2"_a, "normals"_a, "v"_a, "radii"_a,
+        "wire_row"_a, "active"_a,
+        "(J_c, Jdot_c_v, geometry (3 x 15: C a n c u), J_centres (9 x nv), J_contacts, "
+        "bias_centres (3 x 3), rolling_Jdot_v, normal_Jdot_v) of the paper's 7 rows.");
   m.def("limit_by_priority", &Limit, "level_torques"_a, "limits"_a,
         "(tau, alphas, clipped): controller/torque_limits.py's limiter.");
 }

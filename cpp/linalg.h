@@ -8,8 +8,10 @@ namespace dreamer {
 
 using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using Vec = Eigen::VectorXd;
-using MatRef = Eigen::Ref<const Mat>;
-using VecRef = Eigen::Ref<const Vec>;
+// Inputs of any memory layout without a copy: numpy's C-ordered arrays and pydrake's
+// column-major ones alike (a copy would go through numpy's Python-level functions).
+using MatRef = Eigen::Ref<const Mat, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
+using VecRef = Eigen::Ref<const Vec, 0, Eigen::InnerStride<>>;
 
 // Eigenvalues below this fraction of the largest count as zero (the Python reference's
 // RELATIVE_RANK_TOL, dynamics/constrained_dynamics.py).

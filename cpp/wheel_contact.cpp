@@ -70,3 +70,61 @@ WheelContact CalcWheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatR
 }
 
 }  // namespace dreamer
+
+namespace dreamer {
+
+ContactRows CalcContactRows(const MatRef* X34, const MatRef* J_spatial, const VecRef* bias,
+                            const VecRef* omega, const MatRef& normals, const VecRef& v,
+                            const VecRef& radii, const VecRef& wire_row,
+                            const std::vector<bool>& active) {
+  const Eigen::Index nv = v.size();
+  ContactRows out;
+  out.geometry.resize(3, 15);
+  out.J_centres.resize(9, nv);
+  out.J_contacts.resize(9, nv);
+  out.bias_centres.resize(3, 3);
+  out.rolling_Jdot_v.resize(3);
+  out.normal_Jdot_v.resize(3);
+  Mat rolling(3, nv), normal(3, nv);
+  for (int i = 0; i < 3; ++i) {
+    const Mat R = X34[i].leftCols(3);
+    const Vec p = X34[i].col(3);
+    const Vec n = normals.row(i).transpose();
+    WheelContact k = CalcWheelContact(R, p, J_spatial[i], bias[i], omega[i], n, v, radii(i));
+    if (!k.error.empty()) {
+      out.error = k.error;
+      return out;
+    }
+    out.geometry.row(i) << k.centre.transpose(), k.axle.transpose(), k.normal.transpose(),
+        k.contact.transpose(), k.rolling_dir.transpose();
+    out.J_centres.middleRows(3 * i, 3) = k.J_centre;
+    out.J_contacts.middleRows(3 * i, 3) = k.J_contact;
+    out.bias_centres.row(i) = k.bias_centre.transpose();
+    out.rolling_Jdot_v(i) = k.rolling_Jdot_v;
+    out.normal_Jdot_v(i) = k.normal_Jdot_v;
+    rolling.row(i) = k.rolling_dir.transpose() * k.J_contact;
+    normal.row(i) = k.normal.transpose() * k.J_centre;
+  }
+  Eigen::Index m = 0;
+  for (bool a : active) m += a;
+  out.J.resize(m, nv);
+  out.Jdot_v.resize(m);
+  Eigen::Index r = 0;
+  for (int row = 0; row < 7; ++row) {
+    if (!active[row]) continue;
+    if (row == 0) {
+      out.J.row(r) = wire_row.transpose();
+      out.Jdot_v(r) = 0.0;
+    } else if (row <= 3) {
+      out.J.row(r) = rolling.row(row - 1);
+      out.Jdot_v(r) = out.rolling_Jdot_v(row - 1);
+    } else {
+      out.J.row(r) = normal.row(row - 4);
+      out.Jdot_v(r) = out.normal_Jdot_v(row - 4);
+    }
+    ++r;
+  }
+  return out;
+}
+
+}  // namespace dreamer

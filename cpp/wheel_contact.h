@@ -28,3 +28,27 @@ WheelContact CalcWheelContact(const MatRef& R_WF, const VecRef& p_WC, const MatR
                               const VecRef& normal, const VecRef& v, double radius);
 
 }  // namespace dreamer
+
+namespace dreamer {
+
+// The three wheels' kinematics and the stacked rows of the paper's constraint set:
+// the wire (a constant row), then each wheel's rolling row u^T J_contact, then each
+// wheel's normal row n^T J_centre, the inactive ones left out.
+struct ContactRows {
+  Mat J;              // (m, nv)
+  Vec Jdot_v;         // (m)
+  Mat geometry;       // (3, 15): per wheel C, a, n, c, u
+  Mat J_centres;      // (9, nv): per wheel J_centre
+  Mat J_contacts;     // (9, nv): per wheel J_contact
+  Mat bias_centres;   // (3, 3)
+  Vec rolling_Jdot_v, normal_Jdot_v;  // (3)
+  std::string error;  // non-empty: a wheel's geometry is degenerate
+};
+
+// X34[i]: wheel i's pose [R | p] (3 x 4); active: 7 flags in the rows' order.
+ContactRows CalcContactRows(const MatRef* X34, const MatRef* J_spatial, const VecRef* bias,
+                            const VecRef* omega, const MatRef& normals, const VecRef& v,
+                            const VecRef& radii, const VecRef& wire_row,
+                            const std::vector<bool>& active);
+
+}  // namespace dreamer

@@ -6,8 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from dreamer_drake import _core
 from dreamer_drake.constraints.constraint import Constraint, ConstraintRows
-from dreamer_drake.constraints.wheel_contact import WheelContactPoint
+from dreamer_drake.constraints.wheel_contact import WheelContactKinematics, WheelContactPoint
 from dreamer_drake.constraints.wheel_normal import WheelNormalConstraint
 from dreamer_drake.constraints.wheel_rolling import WheelRollingConstraint
 from dreamer_drake.constraints.wire import WireConstraint
@@ -35,6 +38,31 @@ class ContactKinematics:
         return self._cache[i]
 
 
+class PackedContactKinematics:
+    """ContactKinematics of the compiled core's contact_rows: every wheel evaluated in
+    one call, each wheel's WheelContactKinematics made from its rows on demand."""
+
+    def __init__(self, normals, geometry, J_centres, J_contacts, bias_centres, rolling_jv,
+                 normal_jv):
+        self._normals = normals
+        self._packed = (geometry, J_centres, J_contacts, bias_centres, rolling_jv, normal_jv)
+        self._cache = {}
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(3, 3): the terrain normal under each wheel (rows)."""
+        return self._normals
+
+    def wheel(self, i):
+        if i not in self._cache:
+            g, Jc, Jm, b, rjv, njv = self._packed
+            row = g[i]
+            self._cache[i] = WheelContactKinematics(
+                row[0:3], row[3:6], row[6:9], row[9:12], row[12:15], Jc[3 * i:3 * i + 3],
+                Jm[3 * i:3 * i + 3], b[i], float(rjv[i]), float(njv[i]))
+        return self._cache[i]
+
+
 @dataclass
 class StackedConstraints:
     J: np.ndarray  # (m, nv)
@@ -52,6 +80,15 @@ class ConstraintSet:
         self._constraints = list(constraints)
         self._active = {n: True for n in names}
         self._wheels = [WheelContactPoint(model, i, backend) for i in range(len(WHEEL_JOINTS))]
+        # The paper's seven rows in their order run on the compiled core in one call.
+        kinds = [WireConstraint] + [WheelRollingConstraint] * 3 + [WheelNormalConstraint] * 3
+        self._packed = backend == "compiled" and \
+            [type(c) for c in self._constraints] == kinds and \
+            [getattr(c, "wheel", None) for c in self._constraints[1:]] == [0, 1, 2] * 2
+        if self._packed:
+            self._wire_row = self._constraints[0].Calc(None).J[0]
+            self._radii = np.array([w.radius for w in self._wheels])
+            self._zero = np.zeros(3)
 
     @property
     def names(self) -> list:
@@ -70,6 +107,8 @@ class ConstraintSet:
 
     def Calc(self, context, terrain_normals) -> StackedConstraints:
         """Rows of the active constraints at the control plant's state in `context`."""
+        if self._packed:
+            return self._CalcPacked(context, terrain_normals)
         v = self._model.plant.GetVelocities(context)
         kin = ContactKinematics(self._wheels, context, terrain_normals, v)
         rows = [(c.name, c.Calc(kin)) for c in self._constraints if self._active[c.name]]
@@ -79,6 +118,25 @@ class ConstraintSet:
         return StackedConstraints(np.vstack([r.J for _, r in rows]),
                                   np.concatenate([r.Jdot_v for _, r in rows]),
                                   [n for n, _ in rows], kin)
+
+
+    def _CalcPacked(self, context, terrain_normals) -> StackedConstraints:
+        plant, W, z = self._model.plant, self._model.world_frame, self._zero
+        kV = JacobianWrtVariable.kV
+        poses, jacobians, biases, omegas = [], [], [], []
+        for w in self._wheels:
+            poses.append(plant.EvalBodyPoseInWorld(context, w.body).GetAsMatrix34())
+            jacobians.append(plant.CalcJacobianSpatialVelocity(context, kV, w.frame, z, W, W))
+            biases.append(plant.CalcBiasSpatialAcceleration(context, kV, w.frame, z, W,
+                                                            W).get_coeffs())
+            omegas.append(plant.EvalBodySpatialVelocityInWorld(context, w.body).rotational())
+        normals = np.asarray(terrain_normals, float).reshape(3, 3)
+        active = [self._active[c.name] for c in self._constraints]
+        J, Jdot_v, *packed = _core.contact_rows(
+            *poses, *jacobians, *biases, *omegas, normals,
+            plant.GetVelocities(context), self._radii, self._wire_row, active)
+        names = [c.name for c, a in zip(self._constraints, active) if a]
+        return StackedConstraints(J, Jdot_v, names, PackedContactKinematics(normals, *packed))
 
 
 def MakeDreamerConstraints(model, backend: str = "compiled") -> ConstraintSet:
