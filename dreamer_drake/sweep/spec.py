@@ -238,8 +238,11 @@ def _expand(sweep: Sweep, base: Scenario) -> None:
             except ValueError as e:
                 raise SweepError(f"parameters.{p.key}: {e}") from None
     seen = set()
-    for point in itertools.product(*(p.args for p in grid)):
-        for _ in range(sweep.samples):
+    # Draw by draw over the whole grid, so that the first runs (--max-runs) are a
+    # sample of all of it.
+    points = list(itertools.product(*(p.args for p in grid)))
+    for _ in range(sweep.samples):
+        for point in points:
             drawn = {p.key: _draw(rng, p) for p in randoms}
             values = dict(zip((p.key for p in grid), point)) | drawn
             params = {p.key: values[p.key] for p in sweep.parameters}
