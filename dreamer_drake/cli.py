@@ -29,13 +29,42 @@ PROG = "dreamer-drake"
 
 class UsageError(Exception):
     """A bad command-line option value; the message names the option and its allowed
-    range. Reported on one line with exit code 2 (argparse's code for usage errors)."""
+    range. Reported on one line with exit code 2 (argparse's code for usage errors).
+    `see`: where the user reads about it (default: the subcommand's --help)."""
+
+    def __init__(self, message: str, see: str | None = None):
+        super().__init__(message)
+        self.see = see
 
 
 class _Parser(argparse.ArgumentParser):
     # One-line errors: "<prog>: error: <message> (see <prog> --help)".
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+    def error(self, message, see=None):
+        self.exit(2, f"{self.prog}: error: {message} (see {see or self.prog + ' --help'})\n")
+
+
+def number(kind=float, *, low=None, high=None, low_open=False, unit=""):
+    """An argparse type: a finite number of `kind` in [low, high] ((low, high] when
+    low_open), so that every numeric option is range-checked in one form:
+    "argument --x: 'v' is out of range [low, high] unit"."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"'{text}' is not {'an integer' if kind is int else 'a number'}") from None
+        bad = value != value or value in (float("inf"), float("-inf")) or \
+            (low is not None and (value <= low if low_open else value < low)) or \
+            (high is not None and value > high)
+        if bad:
+            lo = "(" if low_open else "["
+            span = f"{lo}{'-inf' if low is None else low}, " + \
+                ("inf)" if high is None else f"{high}]")
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range {span}{' ' + unit if unit else ''}")
+        return value
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,7 +90,7 @@ def main(argv=None) -> int:
     try:
         return args._main(args) or 0
     except UsageError as e:
-        args._parser.error(str(e))
+        args._parser.error(str(e), see=e.see)
 
 
 if __name__ == "__main__":

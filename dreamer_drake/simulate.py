@@ -1,47 +1,83 @@
 """`dreamer-drake simulate SCENARIO.yaml`: runs a scenario, prints its metrics."""
 
 import json
-import sys
+from pathlib import Path
 
 import numpy as np
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.cli import UsageError, number
 
 
 def add_arguments(parser):
-    parser.add_argument("scenario", help="scenario YAML file (see diagrams/README.md)")
-    parser.add_argument("--duration", type=float, help="simulated time (s), overrides the file")
-    parser.add_argument("--no-meshcat", action="store_true", help="run without Meshcat")
+    parser.add_argument("scenario", help="scenario YAML file or the name of one in "
+                        "diagrams/ (`dreamer-drake scenarios` lists them)")
+    parser.add_argument("--duration", type=number(float, low=0, low_open=True, unit="s"),
+                        metavar="S", help="simulated time (s), overrides the file")
+    shown = parser.add_mutually_exclusive_group()
+    shown.add_argument("--no-meshcat", action="store_true", help="run without Meshcat")
+    shown.add_argument("--html", metavar="PATH",
+                       help="write a self-contained Meshcat replay (recorded by Meshcat: "
+                            "not with --no-meshcat)")
     parser.add_argument("--metrics-json", metavar="PATH", help="write the metrics as JSON")
-    parser.add_argument("--html", metavar="PATH", help="write a self-contained Meshcat replay")
     parser.add_argument("--plot", metavar="PATH", help="write a PNG of the main signals")
     parser.add_argument("--log", metavar="PATH", help="write the logged signals (.npz)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a scenario field, e.g. --set terrain.slope_deg=16")
-    parser.add_argument("--realtime", type=float, default=0.0,
+                        help="override a scenario field, e.g. --set terrain.slope_deg=16 "
+                             "(fields: diagrams/FIELDS.md)")
+    parser.add_argument("--realtime", type=number(float, low=0), default=0.0, metavar="R",
                         help="target real-time rate (0: as fast as possible)")
+
+
+def field_error(message: str) -> UsageError:
+    """A scenario field's error, pointing to the field's line in diagrams/FIELDS.md."""
+    from dreamer_drake.scenario.field_docs import FIELDS_MD, field_line, field_of_error
+    name = field_of_error(message)
+    found = field_line(name) if name else None
+    if found is None:
+        return UsageError(message, see=f"{_shown(FIELDS_MD)}")
+    return UsageError(message, see=f"{_shown(FIELDS_MD)} line {found[1]}")
+
+
+def _shown(path) -> str:
+    try:
+        return str(Path(path).relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def scenario_path(name: str) -> Path:
+    """The scenario file: `name` itself, else diagrams/<name>.yaml if that exists."""
+    from dreamer_drake.scenario.scenario import DIAGRAMS
+    path = Path(name)
+    if not path.exists() and "/" not in name:
+        candidate = DIAGRAMS / (name if name.endswith(".yaml") else f"{name}.yaml")
+        if candidate.is_file():
+            return candidate
+    return path
 
 
 def main(args) -> int:
     from dreamer_drake.scenario.run import make_skills, run
     from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
+    path = scenario_path(args.scenario)
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(path)
+    except FileNotFoundError as e:
+        raise UsageError(str(e)) from None
+    except ValueError as e:
+        raise field_error(str(e)) from None
+    try:
         if args.set:
             scenario = apply_overrides(scenario, args.set)
-    except (ValueError, FileNotFoundError) as e:
-        raise UsageError(str(e)) from None
+    except ValueError as e:
+        raise field_error(str(e)) from None
     try:
         # The skills (initial_skill, start_skill events, skills: section) are checked
         # when the diagram is built; check them here, before anything runs.
         make_skills(scenario)
     except (ValueError, KeyError) as e:
-        raise UsageError(f"{args.scenario}: {e}") from None
-    if args.duration is not None and not args.duration > 0:
-        raise UsageError(f"--duration: must be > 0 s, got {args.duration}")
-    if args.html and args.no_meshcat:
-        # The replay is Meshcat's recording: without Meshcat no file would be written.
-        raise UsageError("--html: the replay is recorded by Meshcat; drop --no-meshcat")
+        from dreamer_drake.scenario.scenario import with_suggestion
+        raise field_error(f"{path}: {with_suggestion(str(e).strip(chr(34)))}") from None
     meshcat = None
     if not args.no_meshcat:
         from pydrake.geometry import Meshcat

@@ -3,8 +3,11 @@
 Bad input fails before simulating, exit code 2, with a one-line message that names the
 file, the field and the allowed values: an unknown key (top level or in a section), a
 wrong type, a negative duration, an unknown enum value, an unknown skill, a missing
-file; `--set` with an unknown field or a wrong type; a bad --duration; --html with
---no-meshcat (nothing would record the replay). load_scenario raises ValueError
+file; `--set` with an unknown field or a wrong type; a bad --duration or --realtime
+(out of range, not finite, not a number); --html with --no-meshcat (nothing would
+record the replay). A misspelt field, enum value, skill or scenario file gets a "did you
+mean"; a bad bool says "expected true or false" (no Python type names); a field's error
+points to its row in diagrams/FIELDS.md. load_scenario raises ValueError
 (FileNotFoundError for a missing file) with the same message.
 
 End to end: a 0.3 s run with --no-meshcat --metrics-json --plot --log (and a --set):
@@ -51,9 +54,19 @@ BAD_FILES = {
     "unknown_event": ("events:\n  - {kind: explode, time: 1.0}\n",
                       ["scenario.events[0].kind", "'explode'", "'emergency_stop'"]),
     "yaml_syntax": ("duration: [1,\n", ["line 2"]),
-    "not_a_mapping": ("- 1\n- 2\n", ["dict"]),
+    "not_a_mapping": ("- 1\n- 2\n", ["not a mapping"]),
     "unknown_state_source": ("state_source: magic\n",
                              ["scenario.state_source", "'magic'", "['estimator', 'true_state']"]),
+    "misspelt_key": ("terrain:\n  slope_dge: 7\n",
+                     ["scenario.terrain.slope_dge", "did you mean 'slope_deg'?"]),
+    "misspelt_enum": ("state_source: estimater\n",
+                      ["scenario.state_source", "did you mean 'estimator'?"]),
+    "bad_bool": ("stop_on_fall: maybe\n",
+                 ["scenario.stop_on_fall", "expected true or false", "'maybe'"]),
+    "bad_bool_in_list": ("skills:\n  - {name: s, upper_body_enabled: 3}\n",
+                         ["scenario.skills[0].upper_body_enabled", "expected true or false"]),
+    "bad_plant_enum": ("plant: {discrete_contact_approximation: tamsy}\n",
+                       ["scenario.plant.discrete_contact_approximation", "'tamsy'", "'sap'"]),
 }
 # Found when the skills are made (the CLI checks them before simulating).
 BAD_SKILL_FILES = {
@@ -63,6 +76,10 @@ BAD_SKILL_FILES = {
                             ["events[0].skill", "'moonwalk'", "'hold'"]),
     "unknown_task_type": ("skills:\n  - name: s\n    levels:\n      - [{type: elbow}]\n",
                           ["skills[0]", "'elbow'", "'com'", "'posture'"]),
+    "misspelt_initial_skill": ("initial_skill: balanse\n",
+                               ["initial_skill", "did you mean 'balance'?"]),
+    "unknown_skill_parameter": ("skill_parameters: {balance.com.kpp: 3}\n",
+                                ["balance.com.kpp", "unknown parameter 'kpp'"]),
 }
 
 
@@ -94,6 +111,9 @@ def check_usage_error(code, out, err, must_contain):
     assert message.startswith("dreamer-drake simulate: error: "), message
     for s in must_contain:
         assert s in message, f"{s!r} not in {message!r}"
+    # Python's own wording never reaches the user.
+    for leak in ("<class", "Traceback", "Error:", '"task'):
+        assert leak not in message, f"{leak!r} in {message!r}"
     assert "Meshcat" not in out, out
 
 
@@ -137,15 +157,54 @@ def test_simulate_rejects_bad_file_before_simulating(name, tmp_path, capsys, no_
     ([str(DIAGRAMS / "slope_7deg.yaml"), "--set", "duration"], ["--set duration", "key=value"]),
     ([str(DIAGRAMS / "slope_7deg.yaml"), "--set", "terrain.slope_deg=25"],
      ["scenario.terrain.slope_deg", "25"]),
-    ([str(DIAGRAMS / "slope_7deg.yaml"), "--duration", "-1"], ["--duration", "> 0"]),
+    ([str(DIAGRAMS / "slope_7deg.yaml"), "--duration", "-1"], ["--duration", "(0, inf) s"]),
     ([str(DIAGRAMS / "slope_7deg.yaml"), "--html", "x.html"], ["--html", "--no-meshcat"]),
+    (["slope_7deg", "--realtime", "-2"], ["--realtime", "-2", "out of range [0, inf)"]),
+    (["slope_7deg", "--duration", "inf"], ["--duration", "out of range (0, inf) s"]),
+    (["slope_7deg", "--duration", "nan"], ["--duration", "out of range"]),
+    (["slope_7deg", "--duration", "soon"], ["--duration", "'soon' is not a number"]),
+    (["diagrams/slope7deg.yaml"], ["not found", "did you mean diagrams/slope_7deg.yaml?"]),
+    (["slope_7deg", "--set", "terain.slope_deg=3"], ["'terain'", "did you mean 'terrain'?"]),
+    (["slope_7deg", "--set", "stop_on_fall=maybe"], ["expected true or false", "'maybe'"]),
 ], ids=["missing_file", "set_unknown_field", "set_unknown_field_in_section",
         "set_unknown_section", "set_wrong_type", "set_without_value", "set_out_of_range",
-        "negative_duration_option", "html_without_meshcat"])
+        "negative_duration_option", "html_without_meshcat", "negative_realtime",
+        "infinite_duration", "nan_duration", "word_duration", "misspelt_scenario_file",
+        "set_misspelt_section", "set_bad_bool"])
 def test_simulate_rejects_bad_options_before_simulating(argv, must_contain, capsys,
                                                          no_simulation):
     code, out, err = simulate_in_process(argv + ["--no-meshcat"], capsys)
     check_usage_error(code, out, err, must_contain)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("terrain: {kind: moon}\n", "terrain.kind"),
+    ("stop_on_fall: maybe\n", "stop_on_fall"),
+    ("skills:\n  - name: s\n    levels:\n      - [{type: com, kp: high}]\n",
+     "skills[].levels[].kp"),
+    ("initial_skill: balanse\n", "initial_skill"),
+    ("terrain:\n  slopedeg: 7\n", None),  # an unknown field: its section's heading
+])
+def test_a_field_error_points_to_its_line_in_fields_md(text, field, tmp_path, capsys,
+                                                         no_simulation, monkeypatch):
+    """The error names diagrams/FIELDS.md and the line of the field's row there."""
+    import re
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    monkeypatch.chdir(ROOT)
+    code, out, err = simulate_in_process([str(path), "--no-meshcat"], capsys)
+    assert code == 2, err
+    m = re.search(r"\(see diagrams/FIELDS.md line (\d+)\)$", err.strip())
+    assert m, err
+    line = (ROOT / "diagrams" / "FIELDS.md").read_text().splitlines()[int(m.group(1)) - 1]
+    expected = f"| `{field}` |" if field else "## TerrainConfig (`terrain.`)"
+    assert line.startswith(expected), (line, err)
+
+
+def test_a_scenario_is_found_by_its_name(capsys, no_simulation):
+    """`simulate slope_7deg` is diagrams/slope_7deg.yaml (here stopped by a bad --set)."""
+    code, out, err = simulate_in_process(["slope_7deg", "--set", "duration=-1"], capsys)
+    check_usage_error(code, out, err, ["scenario.duration", "> 0"])
 
 
 def test_console_script_exit_code_for_bad_file(tmp_path):

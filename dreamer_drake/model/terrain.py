@@ -36,6 +36,7 @@ class TiltPlatformConfig:
     # swings between +amplitude_deg and -negative_amplitude_deg as a sinusoid about
     # their mean (smooth; the same ramp-in). None: symmetric.
     negative_amplitude_deg: float | None = None
+    # The sinusoid's period (s) and the time it starts (s).
     period_s: float = 8.0
     start_s: float = 1.0
     # Servo gains of the platform joint (SAP's implicit PD), stiff enough that the
@@ -59,6 +60,7 @@ class TerrainConfig:
     flat_board_width: float = 1.0
     ramp_length: float = 1.2
     ramp_width: float = 1.2
+    # The "tilt" terrain's platform.
     tilt: TiltPlatformConfig = field(default_factory=TiltPlatformConfig)
 
     def Validate(self, where: str = "terrain") -> None:

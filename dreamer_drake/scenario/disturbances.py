@@ -49,13 +49,16 @@ class PushConfig:
     body: str = "thorax_link"
     force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # When the force starts (s) and how long it lasts (s).
     start_time: float = 1.0
     duration: float = 0.2
 
 
 @dataclass
 class DisturbancesConfig:
+    # A simulated person pulling the hand (off unless it has waypoints).
     person: PersonConfig = field(default_factory=PersonConfig)
+    # Forces on bodies for a while (pushes).
     pushes: list[PushConfig] = field(default_factory=list)
 
 

@@ -96,7 +96,8 @@ def make_skills(scenario) -> dict:
         try:
             skills[name].SetParameter(rest, value)
         except (KeyError, ValueError) as e:
-            raise ValueError(f"skill_parameters: '{key}': {e}") from None
+            # A KeyError's str() is its repr (quoted): the message itself.
+            raise ValueError(f"skill_parameters: '{key}': {e.args[0]}") from None
     for skill in skills.values():
         for level in skill.levels:
             for task in level.tasks:

@@ -4,6 +4,7 @@ commented default here and a row in diagrams/README.md."""
 
 import dataclasses
 from dataclasses import dataclass, field
+import difflib
 import math
 from pathlib import Path
 import re
@@ -72,6 +73,7 @@ class Scenario:
     # Give the estimator the static terrain's map (per-wheel normals on the boards);
     # False: it takes the base's plane under every wheel.
     estimator_terrain_map: bool = True
+    # Where the robot starts (the base on the ground plane) and its joint angles.
     initial_pose: InitialPoseConfig = field(default_factory=InitialPoseConfig)
     # Extra skills (added to the built-in hold, safe, balance, kinesthetic, kinesthetic_steep,
     # hand_tracking; a skill of the same name replaces the built-in one).
@@ -85,6 +87,8 @@ class Scenario:
     base_enabled: bool = False
     # Operator events over time (enable_upper_body, enable_base, start_skill, ...).
     events: list[OperatorEvent] = field(default_factory=list)
+    # The state machine's safety triggers (tilt, infeasible levels) that start the safe
+    # skill.
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     # The controller's joint-limit guard (repelling torque near the position limits;
     # optional speed damper).
@@ -108,6 +112,7 @@ class Scenario:
     # the controller's model (dynamics/hand_force_observer.py). Off by default.
     hand_force_observer: HandForceObserverConfig = field(
         default_factory=HandForceObserverConfig)
+    # Forces on the simulated robot: a person pulling the hand, pushes.
     disturbances: DisturbancesConfig = field(default_factory=DisturbancesConfig)
     # Metrics to report (empty: all that apply); names from METRIC_NAMES.
     metrics: list[str] = field(default_factory=list)
@@ -127,7 +132,8 @@ class Scenario:
             raise ValueError(f"{where}.state_source: '{self.state_source}' unknown, allowed "
                              "['estimator', 'true_state']")
         if not self.log_period > 0:
-            raise ValueError(f"{where}.log_period: must be > 0 s")
+            raise ValueError(f"{where}.log_period: must be > 0 s, got {self.log_period}")
+        _validate_plant(self.plant, f"{where}.plant")
         self.terrain.Validate(f"{where}.terrain")
         self.model_error.Validate(f"{where}.model_error")
         self.sensors.Validate(f"{where}.sensors")
@@ -146,6 +152,44 @@ class Scenario:
         for name, value in self.initial_pose.joints_deg.items():
             if not math.isfinite(value):
                 raise ValueError(f"{where}.initial_pose.joints_deg.{name}: not finite")
+
+
+# MultibodyPlantConfig's enumerations (Drake checks them only when the plant is built).
+PLANT_CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+PLANT_SURFACE_REPRESENTATIONS = ("polygon", "triangle")
+
+
+def did_you_mean(value, choices) -> str:
+    """' (did you mean 'x'?)' for the closest of `choices` to `value`, else ''."""
+    close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def with_suggestion(message: str) -> str:
+    """An "'value' ... allowed [choices]" message with a did-you-mean appended (the enum
+    checks live in each config's Validate; this adds the suggestion to all of them)."""
+    m = re.search(r"'([^']*)'[^\[]*(?:allowed|have|are) \[([^\]]*)\]", message)
+    if not m or "did you mean" in message:
+        return message
+    choices = re.findall(r"'([^']*)'", m.group(2))
+    return message + did_you_mean(m.group(1), choices)
+
+
+def _validate_plant(plant, where: str) -> None:
+    if not plant.time_step > 0:
+        raise ValueError(f"{where}.time_step: must be > 0 s (the wire's coupler constraint "
+                         f"needs a discrete plant), got {plant.time_step}")
+    if plant.discrete_contact_approximation != "sap":
+        raise ValueError(f"{where}.discrete_contact_approximation: "
+                         f"'{plant.discrete_contact_approximation}' unknown, allowed ['sap'] "
+                         "(the wire's coupler constraint needs SAP)")
+    if plant.contact_model not in PLANT_CONTACT_MODELS:
+        raise ValueError(f"{where}.contact_model: '{plant.contact_model}' unknown, allowed "
+                         f"{list(PLANT_CONTACT_MODELS)}")
+    if plant.contact_surface_representation not in PLANT_SURFACE_REPRESENTATIONS:
+        raise ValueError(f"{where}.contact_surface_representation: "
+                         f"'{plant.contact_surface_representation}' unknown, allowed "
+                         f"{list(PLANT_SURFACE_REPRESENTATIONS)}")
 
 
 def _fields_of(schema):
@@ -167,12 +211,15 @@ def _find_bad_field(schema, data, where: str):
     names, hints = names_hints
     for key, value in data.items():
         if key not in names:
-            return f"{where}.{key}: unknown field; the fields of {where} are {names}"
+            return (f"{where}.{key}: unknown field{did_you_mean(key, names)}; the fields of "
+                    f"{where} are {names}")
         try:
             yaml_load_typed(schema=schema, data=yaml.safe_dump({key: value}))
         except (RuntimeError, ValueError, TypeError) as e:
+            # Drake's own message names Python types ("<class 'bool'>"): ours says the
+            # YAML a user writes.
             return _narrow(hints.get(key), value, f"{where}.{key}") or (
-                f"{where}.{key}: expected {_type_name(hints.get(key))}, got {value!r} ({e})")
+                f"{where}.{key}: expected {_type_name(hints.get(key))}, got {value!r}")
     return None
 
 
@@ -191,11 +238,20 @@ def _narrow(schema, value, where: str):
 
 
 def _type_name(schema) -> str:
+    if schema is bool:
+        return "true or false"
+    if schema is int:
+        return "an integer"
+    if schema is float:
+        return "float (a number)"
     return getattr(schema, "__name__", str(schema)).replace("typing.", "")
 
 
 def _explain(data, error) -> str:
     """A located message for a yaml_load_typed failure on the raw mapping `data`."""
+    if data is not None and not isinstance(data, dict):
+        return (f"the file holds a YAML {type(data).__name__}, not a mapping of scenario "
+                "fields (name: value lines)")
     try:
         return _find_bad_field(Scenario, data, "scenario") or str(error)
     except Exception:  # the locator must never hide the original error
@@ -206,7 +262,7 @@ def load_scenario(path) -> Scenario:
     """Loads and validates a scenario file; errors name the file and the field."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"scenario file not found: {path}")
+        raise FileNotFoundError(f"scenario file not found: {path}{_similar_scenario(path)}")
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path))
     except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as e:
@@ -219,8 +275,35 @@ def load_scenario(path) -> Scenario:
     try:
         scenario.Validate()
     except ValueError as e:
-        raise ValueError(f"{path}: {e}") from None
+        raise ValueError(f"{path}: {with_suggestion(str(e))}") from None
     return scenario
+
+
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
+
+
+def scenario_names() -> list:
+    """The names of the scenarios in diagrams/ (the file names without .yaml)."""
+    return sorted(p.stem for p in DIAGRAMS.glob("*.yaml"))
+
+
+def _similar_scenario(path: Path) -> str:
+    """'; did you mean diagrams/x.yaml?' for a missing scenario file whose name is close
+    to a file beside it or to a scenario of diagrams/, else ''."""
+    stem = path.name.removesuffix(".yaml")
+    for folder in (path.parent, DIAGRAMS):
+        if not folder.is_dir():
+            continue
+        names = sorted(p.stem for p in folder.glob("*.yaml"))
+        close = difflib.get_close_matches(stem, names, n=1, cutoff=0.6)
+        if close:
+            found = folder / f"{close[0]}.yaml"
+            try:
+                found = found.relative_to(Path.cwd())
+            except ValueError:
+                pass
+            return f"; did you mean {found}?"
+    return ""
 
 
 def _path_parts(item: str, key: str) -> list:
@@ -255,7 +338,8 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
                     raise ValueError(f"--set {item}: '{before}' has no item [{p}] "
                                      f"({size} items)")
             elif not isinstance(node, dict) or p not in node:
-                raise ValueError(f"--set {item}: no field '{p}' in the scenario")
+                hint = did_you_mean(p, node) if isinstance(node, dict) else ""
+                raise ValueError(f"--set {item}: no field '{p}' in the scenario{hint}")
             node = node[p]
         last = parts[-1]
         if isinstance(last, int):
@@ -268,5 +352,8 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
         result = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(data))
     except (RuntimeError, ValueError, TypeError) as e:
         raise ValueError(f"--set: {_explain(data, e)}") from None
-    result.Validate()
+    try:
+        result.Validate()
+    except ValueError as e:
+        raise ValueError(with_suggestion(str(e))) from None
     return result

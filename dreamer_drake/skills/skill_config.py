@@ -82,6 +82,8 @@ class TaskConfig:
 
 @dataclass
 class SkillConfig:
+    # The skill's name (initial_skill, start_skill events; a built-in one's name
+    # replaces it).
     name: str = ""
     # Ordered levels, highest priority first; a level lists one or more tasks.
     levels: list[list[TaskConfig]] = field(default_factory=list)
