@@ -58,7 +58,7 @@ def scenario_path(name: str) -> Path:
 
 def main(args) -> int:
     from dreamer_drake.scenario.run import make_skills, run
-    from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
+    from dreamer_drake.scenario.scenario import DIAGRAMS, apply_overrides, load_scenario
     path = scenario_path(args.scenario)
     try:
         scenario = load_scenario(path)
@@ -90,7 +90,11 @@ def main(args) -> int:
         print(f"The robot FELL at t = {m['fell_time_s']:.2f} s; the run stopped there.")
     for t, before, after, reason in result.fsm_transitions:
         print(f"  t = {t:6.3f} s  skill {before} -> {after}  ({reason})")
-    print(json.dumps(m, indent=2))
+    from dreamer_drake.scenario.report import format_files, format_metrics
+    print()
+    print(format_metrics(m, path.stem if path.parent.resolve() == DIAGRAMS else "",
+                         shortened=args.duration is not None
+                         and args.duration < scenario.duration - 1e-9))
     if args.metrics_json:
         with open(args.metrics_json, "w") as f:
             json.dump(m, f, indent=2)
@@ -101,4 +105,8 @@ def main(args) -> int:
     if args.plot:
         from dreamer_drake.scenario.plots import plot_run
         plot_run(result, scenario, args.plot)
+    written = format_files({"metrics": args.metrics_json, "replay": args.html,
+                            "plot": args.plot, "log": args.log})
+    if written:
+        print(written)
     return 0

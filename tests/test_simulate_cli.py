@@ -11,8 +11,10 @@ points to its row in diagrams/FIELDS.md. load_scenario raises ValueError
 (FileNotFoundError for a missing file) with the same message.
 
 End to end: a 0.3 s run with --no-meshcat --metrics-json --plot --log (and a --set):
-every file is written, the JSON (strict: no NaN) has the issue's keys, the PNG is a
-non-blank image, the npz has every probe signal and the torques on the log's time grid.
+every file is written, the JSON (strict: no NaN) has every metric, the printed table the
+same figures in display units beside the paper's and the paths written, the progress
+whole lines (not a terminal); the PNG is a non-blank image, the npz has every probe
+signal and the torques on the log's time grid.
 """
 
 import json
@@ -265,9 +267,22 @@ def test_simulate_end_to_end_writes_the_metrics_json(cli_run):
     assert metrics["distance_climbed_m"] is None  # no ramp
     assert metrics["hand_base_error_max_m"] is None  # no hand-base task
     assert metrics["com_error_max_m"] < 0.05 and metrics["hand_error_max_m"] < 0.05, metrics
-    # The same metrics printed at the end of stdout.
-    printed = _strict_json(result.stdout[result.stdout.index("{"):])
-    assert printed.keys() == metrics.keys()
+    # The same metrics printed as a table in display units, beside the paper's figure
+    # and the target (hand_rectangle is a paper experiment), and the files written.
+    out = result.stdout
+    assert "The paper's experiment hand_rectangle (targets are for the file's full " \
+        "length; this run was shortened)" in out, out
+    rms_mm = f"{1000 * metrics['hand_error_rms_m']:.3g} mm"
+    assert any(l.startswith("hand_error_rms_m") and rms_mm in l and "~5 mm" in l
+               and "<= 1 mm" in l for l in out.splitlines()), out
+    assert any(l.split() == ["com_error_max_m", f"{100 * metrics['com_error_max_m']:.3g}", "cm"]
+               for l in out.splitlines()), out
+    assert f"wrote: metrics {files['metrics']}, plot {files['plot']}, log {files['log']}" in out
+    # Not on a terminal: progress as whole lines, the last one at the end of the run.
+    progress = [l for l in result.stderr.splitlines() if l.startswith("progress: ")]
+    assert progress and progress[-1].startswith(
+        f"progress: t =   {DURATION:.2f} s / {DURATION:.2f} s (100 %)"), result.stderr
+    assert "\r" not in result.stderr
 
 
 def test_simulate_end_to_end_writes_the_plot(cli_run):

@@ -1,10 +1,54 @@
 """Scenario metrics from the probe's logged true signals."""
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from dreamer_drake.scenario.metrics_probe import SIGNAL
+
+
+class MetricInfo(NamedTuple):
+    unit: str  # the unit it is shown in (the JSON holds SI: the name's suffix)
+    scale: float  # SI value * scale = the shown value
+    meaning: str
+
+
+# Every metric of a run: its display unit and its meaning (docs/skills.md lists them).
+METRIC_INFO = {
+    "fell": MetricInfo("", 1, "the robot fell (base tilt over 45 deg, or a body other than "
+                              "the wheels touched the ground); the run stopped there"),
+    "fell_time_s": MetricInfo("s", 1, "when it fell (none: it did not)"),
+    "sim_time_s": MetricInfo("s", 1, "simulated time run"),
+    "wall_time_s": MetricInfo("s", 1, "wall-clock time the run took"),
+    "realtime_factor": MetricInfo("x", 1, "simulated time per wall-clock time"),
+    "com_error_max_m": MetricInfo("cm", 100, "largest horizontal distance of the true "
+                                             "CoM from the support triangle's centroid"),
+    "com_error_rms_m": MetricInfo("cm", 100, "RMS of that distance"),
+    "hand_error_max_m": MetricInfo("mm", 1000, "largest distance of the hand from its goal "
+                                               "(world), while a hand task has a goal"),
+    "hand_error_rms_m": MetricInfo("mm", 1000, "RMS of that distance"),
+    "hand_base_error_max_m": MetricInfo("mm", 1000, "largest distance of the hand from its "
+                                                    "goal in the base frame (hand_base task)"),
+    "posture_error_final_rad": MetricInfo("rad", 1, "the posture task's error norm at the "
+                                                    "end (its 9 joints)"),
+    "distance_climbed_m": MetricInfo("m", 1, "furthest the base got along the ramp past "
+                                             "its foot (none: no ramp)"),
+    "base_speed_max_mps": MetricInfo("m/s", 1, "largest horizontal speed of the base"),
+    "wheel_slip_max_mps": MetricInfo("m/s", 1, "largest slip speed of a wheel's contact "
+                                               "(a one-sample spike at the ramp's foot)"),
+    "wheel_slip_fraction": MetricInfo("%", 100, "share of the time a wheel slips over "
+                                                "5 cm/s"),
+    "torque_saturation_fraction": MetricInfo("%", 100, "share of the time a motor torque is "
+                                                       "at its limit"),
+    "contact_bound_fraction": MetricInfo("%", 100, "share of the time the contact-force "
+                                                   "level holds a wheel's load or traction"),
+    "tilt_max_deg": MetricInfo("deg", 1, "largest tilt of the base from vertical"),
+    "push_responses": MetricInfo("", 1, "per push while the hand has a goal: the hand's "
+                                        "deviation before it (m), its peak (m), and the "
+                                        "time from the push's end until back within 5 mm "
+                                        "(s; none: not back within 1.5 s)"),
+}
 
 
 def _rms(x):

@@ -3,7 +3,6 @@ controller system, disturbances, operator events, probes, Meshcat."""
 
 from dataclasses import dataclass
 import math
-import sys
 import time
 
 import numpy as np
@@ -21,6 +20,7 @@ from dreamer_drake.robot.simulated_robot import SimulatedRobot
 from dreamer_drake.scenario.disturbances import Disturbances
 from dreamer_drake.scenario.metrics import compute_metrics
 from dreamer_drake.scenario.metrics_probe import SIGNAL, AddMetricsProbe
+from dreamer_drake.scenario.report import Progress
 from dreamer_drake.skills.operator_events import OperatorEventSource
 from dreamer_drake.skills.skill_config import make_skill
 
@@ -224,7 +224,8 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
         parts_vis = [s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer)]
         for v in parts_vis:
             v.StartRecording()
-    show = sys.stderr.isatty() if progress is None else progress
+    # progress None: a bar on a terminal, else a line every few seconds (report.py).
+    shown = None if progress is False else Progress(T)
     wall0 = time.perf_counter()
     simulator.Initialize()
     step = max(0.05, min(0.5, T / 100))
@@ -232,18 +233,13 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
     while t < T - 1e-9:
         t = min(T, t + step)
         status = simulator.AdvanceTo(t)
-        if show:
-            wall = time.perf_counter() - wall0
-            rate = context.get_time() / wall if wall > 0 else 0.0
-            bar = int(30 * context.get_time() / T)
-            sys.stderr.write(f"\r[{'#' * bar}{'.' * (30 - bar)}] t = {context.get_time():6.2f} s "
-                             f"/ {T:.2f} s  real-time x{rate:4.2f}")
-            sys.stderr.flush()
+        if shown:
+            shown.update(context.get_time())
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             break
     wall = time.perf_counter() - wall0
-    if show:
-        sys.stderr.write("\n")
+    if shown:
+        shown.finish(context.get_time())
     if meshcat is not None and html_path:
         for v in parts_vis:
             v.StopRecording()
