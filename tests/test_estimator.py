@@ -267,7 +267,7 @@ def test_odometry_twist_solves_the_constraints(model, source):
         joints = np.setdiff1d(np.arange(model.nv), bv)
         v[bv] = np.linalg.lstsq(J[:, bv], -J[:, joints] @ v[joints], rcond=None)[0]
         assert np.abs(J @ v).max() < 1e-9
-        v_lin, omega, _ = core._Odometry(q, v, n, v[bv[:3]])
+        v_lin, omega, _ = core.Odometry(q, v, n, v[bv[:3]])
         assert np.allclose(v_lin, v[bv[3:]], atol=1e-9)
         assert np.allclose(omega, v[bv[:3]], atol=1e-9)
 
@@ -293,11 +293,11 @@ def test_odometry_with_the_wheels_creep_solves_for_the_slip(model):
         tau = rng.uniform(-20.0, 20.0, len(ACTUATED_JOINTS))
         if trial == 3:
             tau[motors[1]] = np.nan
-        slip = core._Creep(tau)
+        slip = core.Creep(tau)
         assert np.all(np.isfinite(slip))
         expected = -k * np.nan_to_num(tau[motors], nan=0.0) / np.asarray(model.wheel_radius)
         assert np.allclose(slip, expected, rtol=1e-12, atol=0.0)
-        v_lin, omega, _ = core._Odometry(q, v, n, None, None, slip)
+        v_lin, omega, _ = core.Odometry(q, v, n, None, None, slip)
         v[bv[:3]], v[bv[3:]] = omega, v_lin
         model.SetState(q, v, ctx)
         Jv = cs.Calc(ctx, n).J @ v

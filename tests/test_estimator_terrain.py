@@ -244,13 +244,13 @@ def test_the_map_gives_a_wheel_leaving_the_ramp_the_boards_normal():
     def normals(band, vxs):
         """The normals after ticks with these base x velocities, from not leaving."""
         core = EstimatorCore(model, EstimatorConfig(corner_band=band), terrain=terrain)
-        centres = core._WheelCentres(q)
+        centres = core.kinematics.Centres(q)
         leaving = np.zeros(3)
         for vx in vxs:
             v = np.zeros(model.nv)
             v[model.indices.base_v[3]] = vx
-            leaving = core._CornerMotion(q, centres, v, leaving)
-        return core._Normals(q, None, leaving).reshape(3, 3)
+            leaving = core.CornerMotion(q, centres, v, leaving)
+        return core.Normals(q, None, leaving).reshape(3, 3)
 
     for vxs in ((-0.1,), (-0.1, 0.0)):
         np.testing.assert_allclose(normals(0.015, vxs), [ramp, board, board], atol=1e-12)
@@ -297,7 +297,7 @@ def test_the_tilt_locates_a_base_whose_estimate_has_not_reached_the_edge(straddl
     def correction(q, search):
         core = EstimatorCore(model, EstimatorConfig(terrain_position_search=search),
                              terrain=terrain)
-        return core._TerrainPositionError(q, core._WheelCentres(q))
+        return core.TerrainPositionError(q, core.kinematics.Centres(q))
 
     local = correction(q_est, 0.0)
     found = correction(q_est, 0.1)

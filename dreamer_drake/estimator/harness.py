@@ -247,10 +247,11 @@ def synthetic_bundles(model, n=600, seed=3):
     return out
 
 
-def run_core(model, bundles, config=None, terrain=None, before_tick=None):
+def run_core(model, bundles, config=None, terrain=None, before_tick=None,
+             backend="compiled"):
     """Ticks EstimatorCore through `bundles` (calling before_tick(k) first, if given);
     returns (core, states (n, size), statuses)."""
-    core = EstimatorCore(model, config, terrain)
+    core = EstimatorCore(model, config, terrain, backend)
     s = core.DefaultState((0.0, 0.0, 0.0, 0.0))
     status = EstimatorStatus()
     gains = core.config.gains
@@ -262,3 +263,36 @@ def run_core(model, bundles, config=None, terrain=None, before_tick=None):
         states.append(s.copy())
         statuses.append(status)
     return core, np.array(states), statuses
+
+
+# ---- recorded sensor logs (tests/data) ----------------------------------------------
+# Quantization step of each bundle block in a stored log: finer than the sensors'
+# noise and the encoders' resolution, coarse enough that the deltas compress.
+LOG_STEPS = {"encoder_positions": 1e-7, "encoder_velocities": 1e-6, "measured_torques": 1e-6,
+             "gyro": 1e-7, "accelerometer": 1e-6, "motor_enable": 1.0}
+
+
+def save_sensor_logs(path, logs: dict) -> None:
+    """Stores logs ({name: (n, 46) bundles}) compactly: each value quantized to its
+    block's LOG_STEPS step, differenced along time, compressed (np.savez_compressed).
+    load_sensor_logs returns the quantized values."""
+    steps = _log_steps()
+    arrays = {}
+    for name, x in logs.items():
+        k = np.round(np.asarray(x, float) / steps).astype(np.int64)
+        arrays[name] = np.diff(k, axis=0, prepend=np.zeros((1, k.shape[1]), np.int64))
+    np.savez_compressed(path, **arrays)
+
+
+def load_sensor_logs(path) -> dict:
+    """{name: (n, 46) bundles} of a file written by save_sensor_logs."""
+    steps = _log_steps()
+    with np.load(path) as f:
+        return {name: np.cumsum(f[name], axis=0) * steps for name in f.files}
+
+
+def _log_steps() -> np.ndarray:
+    steps = np.empty(SENSOR_BUNDLE_SIZE)
+    for block, step in LOG_STEPS.items():
+        steps[getattr(B, block)] = step
+    return steps
