@@ -19,6 +19,10 @@ find_package(nanobind CONFIG REQUIRED)
 nanobind_add_module(_core NB_STATIC
   cpp/bindings.cpp
   cpp/constrained_dynamics.cpp
+  cpp/estimator.cpp
+  cpp/estimator_bindings.cpp
+  cpp/estimator_map.cpp
+  cpp/estimator_odometry.cpp
   cpp/hierarchy.cpp
   cpp/linalg.cpp)
 target_include_directories(_core PRIVATE cpp)

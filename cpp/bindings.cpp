@@ -13,6 +13,8 @@
 
 namespace nb = nanobind;
 using namespace nb::literals;
+
+void BindEstimator(nb::module_& m);  // estimator_bindings.cpp
 using dreamer::Mat;
 using dreamer::MatRef;
 using dreamer::Vec;
@@ -116,6 +118,7 @@ nb::tuple Limit(const std::vector<Vec>& level_torques, const Vec& limits) {
 
 NB_MODULE(_core, m) {
   m.doc() = "The compiled whole-body control core (docs/design.md, 'The compiled core').";
+  BindEstimator(m);
 
   nb::class_<dreamer::ProjectorHistory>(m, "ProjectorHistory")
       .def(nb::init<>())

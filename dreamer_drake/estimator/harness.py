@@ -248,51 +248,65 @@ def synthetic_bundles(model, n=600, seed=3):
 
 
 def run_core(model, bundles, config=None, terrain=None, before_tick=None,
-             backend="compiled"):
-    """Ticks EstimatorCore through `bundles` (calling before_tick(k) first, if given);
-    returns (core, states (n, size), statuses)."""
+             backend="compiled", initial_pose=(0.0, 0.0, 0.0, 0.0)):
+    """Ticks EstimatorCore through `bundles` (calling before_tick(k) first, if given),
+    from initial_pose (x, y, z, yaw); returns (core, states (n, size), statuses)."""
     core = EstimatorCore(model, config, terrain, backend)
-    s = core.DefaultState((0.0, 0.0, 0.0, 0.0))
+    initial_pose = tuple(float(p) for p in initial_pose)
+    s = core.DefaultState(initial_pose)
     status = EstimatorStatus()
     gains = core.config.gains
     states, statuses = [], []
     for k, bundle in enumerate(bundles):
         if before_tick:
             before_tick(k)
-        s, status = core.Step(s, bundle, gains, (0.0, 0.0, 0.0, 0.0), status, k * core.dt)
+        s, status = core.Step(s, bundle, gains, initial_pose, status, k * core.dt)
         states.append(s.copy())
         statuses.append(status)
     return core, np.array(states), statuses
 
 
 # ---- recorded sensor logs (tests/data) ----------------------------------------------
-# Quantization step of each bundle block in a stored log: finer than the sensors'
-# noise and the encoders' resolution, coarse enough that the deltas compress.
-LOG_STEPS = {"encoder_positions": 1e-7, "encoder_velocities": 1e-6, "measured_torques": 1e-6,
-             "gyro": 1e-7, "accelerometer": 1e-6, "motor_enable": 1.0}
+# Quantization step of each bundle block in a stored log (finer than the sensors' noise,
+# the encoders' resolution / 64), and whether it is stored differenced along time (the
+# smooth blocks; the noise-dominated ones compress better as they are).
+LOG_STEPS = {"encoder_positions": (2 * math.pi / 2 ** 22, True),
+             "encoder_velocities": (1e-3, False), "measured_torques": (1e-3, True),
+             "gyro": (1e-5, False), "accelerometer": (1e-4, False),
+             "motor_enable": (1.0, True)}
 
 
 def save_sensor_logs(path, logs: dict) -> None:
     """Stores logs ({name: (n, 46) bundles}) compactly: each value quantized to its
-    block's LOG_STEPS step, differenced along time, compressed (np.savez_compressed).
-    load_sensor_logs returns the quantized values."""
-    steps = _log_steps()
+    block's LOG_STEPS step as an int32, the smooth blocks differenced along time,
+    compressed (np.savez_compressed). load_sensor_logs returns the quantized values."""
+    steps, diffed = _log_steps()
     arrays = {}
     for name, x in logs.items():
         k = np.round(np.asarray(x, float) / steps).astype(np.int64)
-        arrays[name] = np.diff(k, axis=0, prepend=np.zeros((1, k.shape[1]), np.int64))
+        k[1:, diffed] = np.diff(k[:, diffed], axis=0)
+        if np.abs(k).max() >= 2 ** 31:
+            raise ValueError(f"sensor log {name}: a value is out of the stored range")
+        arrays[name] = np.ascontiguousarray(k.T.astype(np.int32))
     np.savez_compressed(path, **arrays)
 
 
 def load_sensor_logs(path) -> dict:
     """{name: (n, 46) bundles} of a file written by save_sensor_logs."""
-    steps = _log_steps()
+    steps, diffed = _log_steps()
+    out = {}
     with np.load(path) as f:
-        return {name: np.cumsum(f[name], axis=0) * steps for name in f.files}
+        for name in f.files:
+            k = f[name].T.astype(np.int64)
+            k[:, diffed] = np.cumsum(k[:, diffed], axis=0)
+            out[name] = k * steps
+    return out
 
 
-def _log_steps() -> np.ndarray:
+def _log_steps():
     steps = np.empty(SENSOR_BUNDLE_SIZE)
-    for block, step in LOG_STEPS.items():
+    diffed = np.zeros(SENSOR_BUNDLE_SIZE, bool)
+    for block, (step, diff) in LOG_STEPS.items():
         steps[getattr(B, block)] = step
-    return steps
+        diffed[getattr(B, block)] = diff
+    return steps, diffed
