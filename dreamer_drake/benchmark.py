@@ -316,13 +316,17 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
     try:
         from dreamer_drake.estimator import odometry_figures
         from dreamer_drake.estimator.benchmark import benchmark_estimator
-        est = benchmark_estimator(ticks=300 if quick else 2000)
-        result.update({k: v for k, v in est.items() if k.startswith("estimator_tick")})
         from dreamer_drake.model.terrain import Terrain, TerrainConfig
-        est = benchmark_estimator(ticks=300 if quick else 2000,
-                                  terrain=Terrain(TerrainConfig(kind="flat")))
-        result.update({k.replace("estimator_tick", "estimator_with_map_tick"): v
-                       for k, v in est.items() if k.startswith("estimator_tick")})
+        # Both backends in the same run: the speed-up is their ratio of medians.
+        for prefix, terrain in (("estimator", None),
+                                ("estimator_with_map", Terrain(TerrainConfig(kind="flat")))):
+            for backend, name in (("compiled", prefix), ("reference", prefix + "_reference")):
+                est = benchmark_estimator(ticks=300 if quick else 2000, terrain=terrain,
+                                          backend=backend)
+                result.update({k.replace("estimator_tick", name + "_tick"): v
+                               for k, v in est.items() if k.startswith("estimator_tick")})
+            result[prefix + "_speedup_vs_reference"] = \
+                result[prefix + "_reference_tick_median_us"] / result[prefix + "_tick_median_us"]
         result.update(odometry_figures())
     except ImportError as e:  # the estimator package is part of the install
         result["estimator_error"] = str(e)
@@ -393,7 +397,10 @@ def _print(r):
         print(f"scenario {name:28s} real-time x{row['meshcat_off']:.2f} (Meshcat off), "
               f"x{row['meshcat_on']:.2f} (on)")
     for key in ("estimator_tick_median_us", "estimator_tick_p99_us",
+                "estimator_reference_tick_median_us", "estimator_speedup_vs_reference",
                 "estimator_with_map_tick_median_us", "estimator_with_map_tick_p99_us",
+                "estimator_with_map_reference_tick_median_us",
+                "estimator_with_map_speedup_vs_reference",
                 "odometry_position_error_pct", "odometry_heading_error_deg"):
         if key in r:
             print(f"{key}: {r[key]:.3g}")

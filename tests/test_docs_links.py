@@ -78,7 +78,6 @@ PENDING = {
     "dreamer_drake/controller/inequality_qp.py",
     "dreamer_drake/controller/joint_limit_guard.py",
     "dreamer_drake/controller/joint_limit_level.py",
-    "dreamer_drake/estimator/estimator.py",
     "diagrams/FIELDS.md",
 }
 HISTORY = re.compile(r"\b(sess" r"ions?|iss" r"ues?)[\s#-]+\d+", re.I)

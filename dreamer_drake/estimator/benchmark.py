@@ -1,10 +1,11 @@
 """Benchmark figures of the estimator for `dreamer-drake benchmark`:
 
-  benchmark_estimator(ticks, terrain)  -> estimator_tick_median_us, estimator_tick_p99_us:
-      the wall time of one estimator tick (the LeafSystem's periodic update: input
-      port, parameters, state in and out, EstimatorCore.Step), on a synthetic bundle of
-      a robot driving and turning with the default sensor noise; without a terrain map,
-      or with one (the flat board of the scenarios).
+  benchmark_estimator(ticks, terrain, backend)  -> estimator_tick_median_us,
+      estimator_tick_p99_us: the wall time of one estimator tick (the LeafSystem's
+      periodic update: input port, parameters, state in and out, EstimatorCore.Step), on
+      a synthetic bundle of a robot driving and turning with the default sensor noise;
+      without a terrain map, or with one (the flat board of the scenarios); on the
+      compiled or the reference backend.
   odometry_figures()  -> odometry_position_error_pct, odometry_heading_error_deg: the
       odometry test's drive (tests/test_estimator.py; about 2.3 m with turns, default
       sensor noise), simulated (~10-15 s of wall time).
@@ -53,13 +54,13 @@ def driving_bundles(model, n, period=1e-3, twist=(0.3, 0.25, 0.1), seed=0) -> np
     return out
 
 
-def benchmark_estimator(ticks: int = 2000, terrain=None) -> dict:
+def benchmark_estimator(ticks: int = 2000, terrain=None, backend: str = "compiled") -> dict:
     """Median and 99th percentile of the estimator's tick time (microseconds) over
     `ticks` ticks after initialization (the 200 initialization ticks, at rest, are run
     first and not timed); terrain: an optional terrain map (the scenarios give the
     simulated robot's; it adds the per-wheel normals and the terrain-aided position)."""
     model = ControlModel()
-    est = Estimator(model, terrain=terrain)
+    est = Estimator(model, terrain=terrain, backend=backend)
     ctx = est.CreateDefaultContext()
     n_init = est.config.init_samples
     rest = driving_bundles(model, n_init, twist=(0.0, 0.0, 0.0), seed=1)

@@ -117,7 +117,7 @@ class EstimatorConfig:
     # gate) is the correction. The local linearization alone cannot see an edge the
     # estimate has not reached yet: on the way down a 16 deg ramp the estimate was 5.7
     # cm up the ramp (the wheels creep, the odometry counts them rolling) while the
-    # rear wheels were already on the board (session 17).
+    # rear wheels were already on the board.
     terrain_position_search: float = 0.0
     terrain_position_search_gate: float = 0.02
     # At the ramp's foot, a wheel coming down within this (m) of where it meets the
@@ -126,8 +126,8 @@ class EstimatorConfig:
     # within this before its first touch of the ramp the ramp's; each keeps it while
     # it stands in the band (Terrain.wheel_normal's corner_band, terrain.corner_motion;
     # 0: off, the ramp's from the first touch whichever way the wheel moves). It
-    # covers the estimate's error at the wheels: a few mm with rolling_creep (session
-    # 19). Wider than the first touch's distance from the foot (18 mm at 16 deg) it
+    # covers the estimate's error at the wheels: a few mm with rolling_creep.
+    # Wider than the first touch's distance from the foot (18 mm at 16 deg) it
     # also covers the estimate's drift along the ramp without it, which the map
     # cannot see until the wheels straddle the foot (measured: 5.7 cm up the ramp
     # after a 16 deg climb and most of the way down).
