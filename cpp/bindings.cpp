@@ -15,6 +15,8 @@
 
 namespace nb = nanobind;
 using namespace nb::literals;
+
+void BindEstimator(nb::module_& m);  // estimator_bindings.cpp
 using dreamer::Mat;
 using dreamer::MatRef;
 using dreamer::Vec;
@@ -181,6 +183,7 @@ nb::tuple ContactRowsOf(const MatRef& X0, const MatRef& X1, const MatRef& X2,
 
 NB_MODULE(_core, m) {
   m.doc() = "The compiled whole-body control core (docs/design.md, 'The compiled core').";
+  BindEstimator(m);
 
   nb::class_<dreamer::ProjectorHistory>(m, "ProjectorHistory")
       .def(nb::init<>())
