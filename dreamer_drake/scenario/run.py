@@ -86,8 +86,10 @@ class RunResult:
 
 def make_skills(scenario) -> dict:
     skills = builtin_skills()
+    earlier = {}
     for k, cfg in enumerate(scenario.skills):
-        skills[cfg.name] = make_skill(cfg, f"skills[{k}]")
+        skills[cfg.name] = make_skill(cfg, f"skills[{k}]", earlier)
+        earlier[cfg.name] = cfg
     for key, value in scenario.skill_parameters.items():
         name, _, rest = key.partition(".")
         if name not in skills:

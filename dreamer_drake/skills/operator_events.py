@@ -9,6 +9,20 @@ from pydrake.systems.framework import LeafSystem
 
 EVENT_KINDS = ("enable_upper_body", "disable_upper_body", "enable_base", "disable_base",
                "start_skill", "stop_skill", "emergency_stop", "reset")
+# What each kind does (skill_fsm.py; docs/skills.md lists them).
+EVENT_MEANINGS = {
+    "enable_upper_body": "powers the upper body: the requested skill runs (until then the "
+                         "state machine runs `hold`, the joint brakes)",
+    "disable_upper_body": "back to `hold` (the requested skill is kept for the next enable)",
+    "enable_base": "powers the wheel motors (until then they only damp)",
+    "disable_base": "the wheel motors only damp again",
+    "start_skill": "requests the skill named by `skill` (runs once the upper body is "
+                   "enabled)",
+    "stop_skill": "requests `hold`",
+    "emergency_stop": "the safe skill and the wheel motors off, latched until `reset`",
+    "reset": "clears an emergency stop or a safety trigger: the requested skill runs "
+             "again (the wheel motors stay off until `enable_base`)",
+}
 
 
 @dataclass

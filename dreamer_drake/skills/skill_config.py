@@ -85,13 +85,29 @@ class SkillConfig:
     # The skill's name (initial_skill, start_skill events; a built-in one's name
     # replaces it).
     name: str = ""
+    # A built-in skill (docs/skills.md), or one defined earlier in the same scenario,
+    # this skill starts from: its levels, gains, goals, posture law and motor switches.
+    # The fields below then say what differs; `levels` must stay empty.
+    extends: str = ""
     # Ordered levels, highest priority first; a level lists one or more tasks.
     levels: list[list[TaskConfig]] = field(default_factory=list)
-    # Posture law of the posture level: weighted, weighted_static, projection.
-    posture_law: str = "weighted"
-    # Motors enabled under this skill (False: zero torque but wheel damping).
-    upper_body_enabled: bool = True
-    base_enabled: bool = True
+    # With `extends`: 'task.param': value set on its tasks, e.g. {com.kp: 40, base.kd: 2}
+    # (the run-time parameters of docs/skills.md: kp, kd, max_velocity, ...).
+    parameters: dict[str, float] = field(default_factory=dict)
+    # With `extends`: task name -> a constant goal, e.g. {hand_base: [0.35, -0.2, 1.0]}.
+    goals: dict[str, list[float]] = field(default_factory=dict)
+    # With `extends`: levels added, placed above the level holding the task named by
+    # `insert_before` (default: above the posture level if the skill ends with one,
+    # else at the end).
+    insert_levels: list[list[TaskConfig]] = field(default_factory=list)
+    insert_before: str = ""
+    # Posture law of the posture level: weighted, weighted_static, projection (None:
+    # the extended skill's, else weighted).
+    posture_law: Optional[str] = None
+    # Motors enabled under this skill (False: zero torque but wheel damping; None: the
+    # extended skill's, else True).
+    upper_body_enabled: Optional[bool] = None
+    base_enabled: Optional[bool] = None
 
 
 def path_trajectory(path: HandPathConfig, where: str) -> PiecewisePolynomial:
@@ -179,18 +195,88 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
         raise ValueError(f"{where}: {e}") from None
 
 
-def make_skill(config: SkillConfig, where: str = "skill") -> Skill:
+def _make_levels(configs, where: str, built: dict, first: int = 0) -> list:
+    levels = []
+    for k, lvl in enumerate(configs, start=first):
+        tasks = [make_task(t, f"{where}[{k}][{j}]", built) for j, t in enumerate(lvl)]
+        built.update({t.name: t for t in tasks})
+        levels.append(Level(tasks))
+    return levels
+
+
+def _extended(config: SkillConfig, where: str, earlier: dict) -> Skill:
+    """A fresh copy of the skill `config.extends` names (built-in or an earlier
+    SkillConfig of the scenario)."""
+    from dreamer_drake.controller.paper_skills import builtin_skills
+    if config.extends in earlier:
+        # Made from the configs before it only: a skill that extends the built-in one
+        # of its own name must not find itself.
+        names = list(earlier)
+        before = {n: earlier[n] for n in names[:names.index(config.extends)]}
+        return make_skill(earlier[config.extends], where, before)
+    builtins = builtin_skills()
+    if config.extends not in builtins:
+        from dreamer_drake.scenario.scenario import did_you_mean
+        have = sorted(set(builtins) | set(earlier))
+        raise ValueError(f"{where}.extends: unknown skill '{config.extends}', have "
+                         f"{have}{did_you_mean(config.extends, have)}")
+    return builtins[config.extends]
+
+
+def make_skill(config: SkillConfig, where: str = "skill", earlier: dict | None = None) -> Skill:
+    """The Skill of a config. `earlier`: name -> SkillConfig of the skills defined before
+    it in the same scenario (those `extends` may name besides the built-in ones)."""
     if not config.name:
         raise ValueError(f"{where}.name: a skill needs a name")
     where = f"{where} '{config.name}'"
-    levels, built = [], {}
-    for k, lvl in enumerate(config.levels):
-        tasks = [make_task(t, f"{where}.levels[{k}][{j}]", built) for j, t in enumerate(lvl)]
-        built.update({t.name: t for t in tasks})
-        levels.append(Level(tasks))
+    law, upper, base = config.posture_law, config.upper_body_enabled, config.base_enabled
+    if not config.extends:
+        for key in ("parameters", "goals", "insert_levels", "insert_before"):
+            if getattr(config, key):
+                raise ValueError(f"{where}.{key}: only with `extends` (a skill of its own "
+                                 "lists its levels with their gains and goals)")
+        levels = _make_levels(config.levels, f"{where}.levels", {})
+        law = "weighted" if law is None else law
+        upper = True if upper is None else upper
+        base = True if base is None else base
+        inactive = ()
+    else:
+        if config.levels:
+            raise ValueError(f"{where}.levels: not with `extends` (use insert_levels, "
+                             "parameters and goals to change the extended skill)")
+        parent = _extended(config, where, earlier or {})
+        levels = list(parent.levels)
+        if config.insert_levels:
+            if config.insert_before:
+                at = next((k for k, lvl in enumerate(levels)
+                           if config.insert_before in [t.name for t in lvl.tasks]), None)
+                if at is None:
+                    raise ValueError(f"{where}.insert_before: no task '{config.insert_before}' "
+                                     f"in '{parent.name}'; tasks are {sorted(parent.tasks())}")
+            else:
+                last = levels[-1].tasks if levels else []
+                at = len(levels) - 1 if len(last) == 1 and last[0].name == "posture" \
+                    else len(levels)
+            built = {t.name: t for lvl in levels[:at] for t in lvl.tasks}
+            levels[at:at] = _make_levels(config.insert_levels, f"{where}.insert_levels",
+                                         built)
+        law = parent.posture_law if law is None else law
+        upper = parent.upper_body_enabled if upper is None else upper
+        base = parent.base_enabled if base is None else base
+        inactive = parent.inactive_constraints
     try:
-        return Skill(config.name, levels, posture_law=config.posture_law,
-                     upper_body_enabled=config.upper_body_enabled,
-                     base_enabled=config.base_enabled)
+        skill = Skill(config.name, levels, posture_law=law, inactive_constraints=inactive,
+                      upper_body_enabled=upper, base_enabled=base)
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
+    for key, value in config.parameters.items():
+        try:
+            skill.SetParameter(key, value)
+        except (KeyError, ValueError) as e:
+            raise ValueError(f"{where}.parameters: '{key}': {e.args[0]}") from None
+    for task, goal in config.goals.items():
+        try:
+            skill.SetParameter(f"{task}.goal", goal)
+        except (KeyError, ValueError) as e:
+            raise ValueError(f"{where}.goals: '{task}': {e.args[0]}") from None
+    return skill
