@@ -238,6 +238,9 @@ def _narrow(schema, value, where: str):
 
 
 def _type_name(schema) -> str:
+    args = [a for a in typing.get_args(schema) if a is not type(None)]
+    if typing.get_origin(schema) is typing.Union and len(args) == 1:
+        return _type_name(args[0])  # Optional[T]: T or nothing (null)
     if schema is bool:
         return "true or false"
     if schema is int:
