@@ -14,6 +14,8 @@ import sys
 SUBCOMMANDS = {
     "view": ("dreamer_drake.view", "show the robot standing on a terrain in Meshcat"),
     "simulate": ("dreamer_drake.simulate", "run a scenario (diagrams/*.yaml), print its metrics"),
+    "scenarios": ("dreamer_drake.scenarios_command",
+                  "list the scenarios; with NAME, what one runs and where things start"),
     "benchmark": ("dreamer_drake.benchmark_command", "time the controller and estimator ticks"),
     "controller": ("dreamer_drake.controller_process",
                    "run a scenario's controller system in real time against the robot over LCM"),
