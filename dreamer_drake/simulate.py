@@ -63,7 +63,7 @@ def main(args) -> int:
     try:
         scenario = load_scenario(path)
     except FileNotFoundError as e:
-        raise UsageError(str(e)) from None
+        raise UsageError(str(e), see="dreamer-drake scenarios") from None
     except ValueError as e:
         raise field_error(str(e)) from None
     try:

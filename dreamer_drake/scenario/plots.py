@@ -10,10 +10,22 @@ from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.scenario.metrics_probe import SIGNAL
 
 
+class RunFigure(Figure):
+    """A Figure that a notebook shows inline as the value of a cell (no pyplot backend
+    needed: IPython displays any object with _repr_png_)."""
+
+    def _repr_png_(self) -> bytes:
+        import io
+        buffer = io.BytesIO()
+        self.savefig(buffer, format="png", dpi=80)
+        return buffer.getvalue()
+
+
 def plot_run(result, scenario, path=None) -> Figure:
-    """The figure of a run, saved as PNG to `path` if given."""
+    """The figure of a run, saved as PNG to `path` if given; shown inline as a
+    notebook cell's value."""
     t, y, S = result.times, result.signals, SIGNAL
-    fig = Figure(figsize=(9, 11))
+    fig = RunFigure(figsize=(9, 11))
     ax = fig.subplots(4, 1, sharex=True)
     ax[0].plot(t, 100 * (y[S["com_x"]] - y[S["centroid_x"]]), label="x")
     ax[0].plot(t, 100 * (y[S["com_y"]] - y[S["centroid_y"]]), label="y")
