@@ -19,7 +19,13 @@ this machine's clock at --realtime-rate, whatever the robot does, and reads the
 newest status.
 
 Watchdog: no valid status for --watchdog-ms (default 20) -> MODE_DAMP commands until
-valid statuses return; every trip is printed and counted. A tick whose command goes
+valid statuses return; every trip is printed and counted. It runs on this machine's
+wall clock in a thread of its own that receives the statuses itself
+(hardware/watchdog.py), so the first DAMP goes out at most the watchdog time plus one
+command period after the last valid status arrived, however far behind the robot the
+ticks are; every command goes out through its gate, which numbers them and holds RUN
+back while it is tripped. (The decoder's watchdog on the controller's clock, which
+follows the robot's statuses, is kept and reported too: `watchdog_trips`.) A tick whose command goes
 out later than one controller period after its scheduled time is an overrun (counted).
 On Ctrl-C / SIGTERM, or at the end of --duration, it publishes MODE_DAMP commands and
 exits (the robot damps its joints at once instead of waiting for its own watchdog).
@@ -63,6 +69,9 @@ def add_arguments(parser):
     parser.add_argument("--meshcat", action="store_true",
                         help="operator buttons (enable upper body / base, emergency stop) "
                         "in Meshcat")
+    parser.add_argument("--key-file", default=None, metavar="PATH",
+                        help="the link's pre-shared key (default $DREAMER_LINK_KEY_FILE or "
+                        "$DREAMER_LINK_KEY; none: not authenticated, a rehearsal)")
     parser.add_argument("--quiet", action="store_true", help="no periodic status line")
 
 
@@ -87,12 +96,20 @@ def _check(args):
         raise UsageError(f"--sync-grace-ms: must be >= 0, got {args.sync_grace_ms}")
     if not (0 < args.realtime_rate <= 10):
         raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
+    from dreamer_drake.hardware.session import load_key
+    try:
+        args.key = load_key(args.key_file)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     return scenario
 
 
-def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False, clock_rate=1.0):
+def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False, clock_rate=1.0,
+          gate=None, status_check=None):
     """(diagram, parts): ControllerSystem + HardwareInterface + the operator events.
-    status_inbox: the statuses queued and delivered one per tick (--clock status)."""
+    status_inbox: the statuses queued and delivered one per tick (--clock status);
+    gate: the watchdog.CommandGate the commands go out through; status_check: the
+    session's check of each status's bytes."""
     from pydrake.systems.framework import DiagramBuilder
 
     from dreamer_drake.hardware.hardware_interface import HardwareInterface
@@ -106,7 +123,8 @@ def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False, clock_rate
     controller = b.AddNamedSystem("controller_system", make_controller(
         scenario, model, skills, terrain_map_for(scenario)))
     hw = b.AddNamedSystem("hardware_interface", HardwareInterface(
-        lcm, hw_config, pump_lcm=False, status_inbox=status_inbox, clock_rate=clock_rate))
+        lcm, hw_config, pump_lcm=False, status_inbox=status_inbox, clock_rate=clock_rate,
+        gate=gate, status_check=status_check))
     b.Connect(hw.GetOutputPort("sensor_bundle"), controller.GetInputPort("sensor_bundle"))
     b.Connect(controller.GetOutputPort("motor_torques"), hw.GetInputPort("motor_torques"))
     events = b.AddNamedSystem("operator_events", OperatorEventSource(
@@ -137,6 +155,9 @@ class _Watch:
         self.print_every = print_every
         self._next_print = time.perf_counter() + print_every
         self._trips_seen = 0
+        self._wall_trips_seen = 0
+        self._alarm = False
+        self.second_source_alarms = 0
         self._recover_seen = 0
         self._lag_seen = 0
         self._next_lag_print = 0.0
@@ -158,7 +179,9 @@ class _Watch:
         from dreamer_drake.hardware.lcmtypes import MODE_RUN
         hw_ctx = self.hw.GetMyContextFromRoot(self.context)
         if j % self.ratio == 0:
-            msg = self.hw.GetOutputPort("command").Eval(hw_ctx)
+            gate = self.hw.gate
+            msg = gate.last if gate is not None and gate.last is not None else \
+                self.hw.GetOutputPort("command").Eval(hw_ctx)
             self.commands += 1
             if msg.mode == MODE_RUN:
                 arrived = self.arrivals.get(msg.status_sequence)
@@ -171,6 +194,22 @@ class _Watch:
             if end - target > self.budget:
                 self.overruns += 1
         link = self.hw.GetLinkStatus(self.context)
+        gate = self.hw.gate
+        if gate is not None and gate.trips > self._wall_trips_seen:
+            self._wall_trips_seen = gate.trips
+            print(f"[controller] t = {t:8.3f} s  WATCHDOG: no valid status for "
+                  f"{1e3 * gate.trip_delays[-1]:.1f} ms (wall clock, limit "
+                  f"{1e3 * gate.timeout:g} ms) -> DAMP sent (trip {gate.trips})",
+                  file=sys.stderr, flush=True)
+        if link.second_source != self._alarm:
+            self._alarm = link.second_source
+            if link.second_source:
+                self.second_source_alarms += 1
+            print(f"[controller] t = {t:8.3f} s  " + (
+                f"SECOND SOURCE on the link (the robot reports another command sender, or "
+                f"statuses of another session / failing the authentication: "
+                f"{link.last_reject})" if link.second_source else
+                "second source gone (none for 1 s)"), file=sys.stderr, flush=True)
         if link.watchdog_trips > self._trips_seen:
             self._trips_seen = link.watchdog_trips
             print(f"[controller] t = {t:8.3f} s  WATCHDOG: no valid status for more than "
@@ -221,9 +260,9 @@ def _wait_first_status(hw, context, timeout, channel, url, stop):
 
 
 def main(args) -> int:
-    scenario = _check(args)
     from dreamer_drake.hardware.realtime import StopRequest
     stop = StopRequest()  # from here on a signal ends the run cleanly
+    scenario = _check(args)
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
 
@@ -246,21 +285,37 @@ def main(args) -> int:
     except ValueError as e:
         raise UsageError(str(e)) from None
     lcm = DrakeLcm(url)
+    from dreamer_drake.hardware.session import Session
+    from dreamer_drake.hardware.watchdog import CommandGate, StatusValidator, WallWatchdog
+    session = Session(args.key)
+    print(f"[controller] {session.Describe()}", file=sys.stderr, flush=True)
+    gate = CommandGate(hw_config.watchdog_timeout, hw_config.command_period, lcm_url=url,
+                       channel=hw_config.command_channel, encode=session)
+    watchdog = WallWatchdog(gate, StatusValidator(
+        hw_config.StatusOrderLimits(), session.Verify,
+        rebind_after=hw_config.watchdog_timeout), url, hw_config.status_channel,
+        clock_rate=args.realtime_rate)
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"Meshcat (operator buttons): {meshcat.web_url()}", flush=True)
     diagram, parts = build(scenario, lcm, hw_config, meshcat,
-                           status_inbox=args.clock == "status", clock_rate=args.realtime_rate)
+                           status_inbox=args.clock == "status", clock_rate=args.realtime_rate,
+                           gate=gate, status_check=session.Verify)
     hw = parts["hw"]
     context = diagram.CreateDefaultContext()
     simulator = Simulator(diagram, context)
     watch = _Watch(hw, context, hw_config, quiet=args.quiet)
     hw.SubscribeStatus(watch.OnStatus)
     simulator.Initialize()
+    # The watchdog process starts now (its start-up is not the run's); it is armed by
+    # the first valid status: from then on DAMP is on the wire within the watchdog.
+    watchdog.Start()
     first = _wait_first_status(hw, context, args.wait_timeout, hw_config.status_channel, url,
                                stop)
+    if first is None:
+        watchdog.Stop()
     if first is None and stop.requested:
         for k in range(3):
             hw.PublishCommand(hw.DampCommand(0.0, 1 + k))
@@ -314,10 +369,9 @@ def main(args) -> int:
         stats = loop.Run(T)
     finally:
         # Stop safely: the robot damps at once.
-        t_end = context.get_time()
-        last = hw.encoder.Tick(t_end) + 1
+        watchdog.Stop()
         for k in range(3):
-            hw.PublishCommand(hw.DampCommand(t_end, last + 1 + k))
+            gate.Damp()
             time.sleep(0.001)
     if stop.requested:
         print(f"[controller] stopped by signal {stop.signal}: sent DAMP", file=sys.stderr,
@@ -349,6 +403,12 @@ def main(args) -> int:
         "lcm_url": url, "clock": args.clock,
     }
     metrics.update({f"loop_{k}": v for k, v in stats.Summary().items()})
+    metrics.update(gate.Summary())
+    metrics["wall_watchdog_rejected_by_reason"] = dict(watchdog.rejected)
+    metrics["wall_watchdog_failure"] = watchdog.failure
+    metrics.update(second_source_alarms=watch.second_source_alarms,
+                   second_source_now=link.second_source,
+                   authenticated=session.authenticated, session=f"{session.id:016x}")
     fsm = parts["controller"].GetOutputPort("fsm_state").Eval(
         parts["controller"].GetMyContextFromRoot(context))
     metrics["fsm_transitions"] = [list(tr) for tr in fsm.transitions]

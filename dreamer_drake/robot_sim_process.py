@@ -64,6 +64,9 @@ def add_arguments(parser):
                         help="rehearsal on a slow machine: do not run more than this far "
                         "ahead of the newest command (waiting at most 20 ms for it; "
                         "0: never wait, as a real robot; default 10)")
+    parser.add_argument("--key-file", default=None, metavar="PATH",
+                        help="the link's pre-shared key (default $DREAMER_LINK_KEY_FILE or "
+                        "$DREAMER_LINK_KEY; none: not authenticated, a rehearsal)")
     parser.add_argument("--quiet", action="store_true", help="no periodic status line")
 
 
@@ -87,10 +90,15 @@ def _check(args):
         raise UsageError(f"--max-lead-ms: must be >= 0, got {args.max_lead_ms}")
     if not (0 < args.realtime_rate <= 10):
         raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
+    from dreamer_drake.hardware.session import load_key
+    try:
+        args.key = load_key(args.key_file)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     return scenario
 
 
-def build(scenario, lcm, link_config, meshcat=None):
+def build(scenario, lcm, link_config, meshcat=None, session=None):
     """(diagram, parts): SimulatedRobotLcm, disturbances, the metrics probe, logs."""
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
     from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
@@ -106,7 +114,7 @@ def build(scenario, lcm, link_config, meshcat=None):
     b = DiagramBuilder()
     sim_robot = make_robot(scenario)
     robot = b.AddNamedSystem("robot", SimulatedRobotLcm(sim_robot, lcm, link_config,
-                                                        pump_lcm=False))
+                                                        pump_lcm=False, session=session))
     model = ControlModel()
     disturbances = b.AddNamedSystem("disturbances", Disturbances(sim_robot.sim,
                                                                  scenario.disturbances))
@@ -149,6 +157,8 @@ class _Watch:
         self._next_print = time.perf_counter() + print_every
         self._transitions_seen = 0
         self._valid_seen = 0
+        self._alarm = False
+        self.second_source_alarms = 0
 
     def OnCommand(self, data: bytes) -> None:
         try:
@@ -173,6 +183,17 @@ class _Watch:
             # Paced by the commands the motor server accepted (a forged stamp is not).
             self._valid_seen = link.valid
             self.schedule.OnCommand(link.order.utime, end)
+        if link.second_source != self._alarm:
+            self._alarm = link.second_source
+            if link.second_source:
+                self.second_source_alarms += 1
+                print(f"[robot-sim] t = {t:8.3f} s  SECOND COMMAND SOURCE: commands of "
+                      f"another session or failing the authentication ({link.last_reject}); "
+                      f"obeying session {link.bound_session or 0:x} only",
+                      file=sys.stderr, flush=True)
+            else:
+                print(f"[robot-sim] t = {t:8.3f} s  second command source gone (none for "
+                      "1 s)", file=sys.stderr, flush=True)
         if len(link.transitions) > self._transitions_seen:
             for tr in link.transitions[self._transitions_seen:]:
                 print(f"[robot-sim] t = {tr[0]:8.3f} s  motors {tr[1]} -> {tr[2]}  ({tr[3]})",
@@ -190,7 +211,8 @@ class _Watch:
         return True
 
 
-def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, stop):
+def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, stop,
+                        session):
     """Publishes the initial sample every plant period until a valid MODE_RUN command
     (within the motors' limits) arrives; returns the number of statuses published
     (None on timeout)."""
@@ -215,7 +237,7 @@ def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, st
         handle_drake_lcm(lcm, max(1, int(1000 * (next_pub - time.perf_counter()))))
         if watch.latest_command is not None:
             data, watch.latest_command = watch.latest_command, None
-            msg = received(dreamer_command_t, data)
+            msg = received(dreamer_command_t, data, session.Verify)
             try:
                 mode, tau = decode_command(msg)
             except MessageError:
@@ -229,9 +251,9 @@ def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, st
 
 
 def main(args) -> int:
-    scenario = _check(args)
     from dreamer_drake.hardware.realtime import StopRequest
     stop = StopRequest()  # from here on a signal ends the run cleanly
+    scenario = _check(args)
     from pydrake.common.value import AbstractValue
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
@@ -264,7 +286,10 @@ def main(args) -> int:
         from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    diagram, parts = build(scenario, lcm, link_config, meshcat)
+    from dreamer_drake.hardware.session import Session
+    session = Session(args.key)
+    print(f"[robot-sim] {session.Describe()}", file=sys.stderr, flush=True)
+    diagram, parts = build(scenario, lcm, link_config, meshcat, session)
     robot_lcm, probe = parts["robot_lcm"], parts["probe"]
     context = diagram.CreateDefaultContext()
     diagram.GetInputPort("skill").FixValue(context, AbstractValue.Make(Skill("none")))
@@ -277,7 +302,7 @@ def main(args) -> int:
     lcm.Subscribe(link_config.command_channel, watch.OnCommand)
     simulator.Initialize()
     frozen = _wait_first_command(robot_lcm, context, watch, lcm, args.wait_timeout, url,
-                                 parts["model"].indices.effort_limits, stop)
+                                 parts["model"].indices.effort_limits, stop, session)
     if frozen is None and stop.requested:
         print("[robot-sim] stopped before the first command (motors off)", file=sys.stderr)
         metrics = {"stopped_by": "signal before the first command", "lcm_url": url,
@@ -327,6 +352,9 @@ def main(args) -> int:
         "commands_rejected": link.rejected_total, "commands_rejected_by_reason": dict(link.rejected),
         "commands_missed": link.missed, "watchdog_trips": link.watchdog_trips,
         "controller_restarts": link.restarts,
+        "controller_session": link.bound_session, "controller_rebinds": link.rebinds,
+        "second_source_alarms": watch.second_source_alarms,
+        "second_source_now": link.second_source, "authenticated": session.authenticated,
         "motor_mode": link.mode, "mode_transitions": [list(tr) for tr in link.transitions],
         "last_valid_command_time_s": None if math.isnan(link.last_valid_time)
         else link.last_valid_time,

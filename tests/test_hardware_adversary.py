@@ -4,8 +4,9 @@ valid statuses, then forged ones (stamped +1000 s, a sequence 10^9 ahead), each
 malformed form and a flood of 10,000 random packets in 1 s beside the valid stream,
 valid statuses again, then none. Asserted: the controller keeps running and exits
 with 0 and its metrics on SIGTERM; no command carries a non-finite torque; every
-fault is counted by reason; it runs (RUN) again once the attack is over. The time
-from the last status to the first DAMP on the wire is printed."""
+fault is counted by reason; it runs (RUN) again once the attack is over; the first
+DAMP goes out on the wire at most the watchdog (20 ms) plus one command period (5 ms)
+after the last status (printed)."""
 
 import json
 import signal
@@ -38,6 +39,10 @@ def attacked(tmp_path_factory):
             "--quiet", "--metrics-json", str(tmp / "controller.json")))
         try:
             _wait_for(ctrl, "waiting for status", 120)
+            probe = Proc(ns, tmp, "probe", ["-m", "dreamer_drake.hardware.adversary", "--probe",
+                                            "--lcm-url", URL, "--report-json",
+                                            str(tmp / "probe.json")])
+            _wait_for(probe, "probe listening", 60)
             robot = Proc(ns, tmp, "adversary", [
                 "-m", "dreamer_drake.hardware.adversary", "--lcm-url", URL,
                 "--report-json", str(tmp / "adversary.json")])
@@ -45,9 +50,13 @@ def attacked(tmp_path_factory):
             assert ctrl.p.poll() is None, "the controller died:\n" + ctrl.err()[-3000:]
             ctrl.p.send_signal(signal.SIGTERM)
             rc = ctrl.wait(60)
+            probe.p.send_signal(signal.SIGTERM)
+            assert probe.wait(30) == 0, probe.err()[-2000:]
         finally:
             ctrl.stop()
+            probe.stop()
     return dict(rc=rc, err=ctrl.err(), report=json.loads((tmp / "adversary.json").read_text()),
+                probe=json.loads((tmp / "probe.json").read_text()),
                 metrics=json.loads((tmp / "controller.json").read_text()))
 
 
@@ -73,6 +82,14 @@ def test_controller_survives_a_hostile_robot(attacked):
         assert counts["nonfinite"] == 0, (phase, counts)
     # Running before and after the attack; DAMP once the statuses stop.
     assert rep["commands"]["valid"]["run"] > 0 and rep["commands"]["recover"]["run"] > 0
-    assert rep["damp_after_last_status_ms"] is not None
-    print(f"last status -> first DAMP on the wire: {rep['damp_after_last_status_ms']:.1f} ms "
-          f"at real-time rate {m['loop_realtime_rate']:.2f}")
+    wire = attacked["probe"]["damp_after_last_status_ms"]
+    assert wire is not None and rep["damp_after_last_status_ms"] is not None
+    bound_ms = 1e3 * (m["watchdog_timeout_s"] + m["controller_period_s"])
+    print(f"last status -> first DAMP on the wire: {wire:.1f} ms (bound {bound_ms:g} ms; "
+          f"{rep['damp_after_last_status_ms']:.1f} ms on the hostile robot's clock) at "
+          f"real-time rate {m['loop_realtime_rate']:.2f}; controller's wall watchdog: "
+          f"{m['wall_watchdog_trips']} trips, longest "
+          f"{m['wall_watchdog_trip_delay_max_ms']:.1f} ms")
+    # The watchdog's bound, on the wire, however far behind the controller's ticks are.
+    assert wire <= bound_ms
+    assert m["wall_watchdog_failure"] == ""

@@ -79,3 +79,45 @@ def test_bad_packets_are_counted_and_change_nothing():
     assert "REJECTED status" in format_report(1.0, r)
     s.OnStatus(good_status, 0.011)
     assert s.Report(0.0111, 0.0003)["status_total"] == 11
+
+
+def test_second_command_source():
+    from dreamer_drake.hardware.session import Session
+    key = b"0123456789abcdef0123456789abcdef"
+    real, intruder = Session(key, session_id=5), Session(key, session_id=6)
+    s = LinkStats(real.Verify)
+
+    def signed(session, data_fn, *a):
+        from dreamer_drake.hardware.lcmtypes import dreamer_command_t, dreamer_status_t
+        data = data_fn(*a)
+        cls = dreamer_status_t if data_fn is status else dreamer_command_t
+        return session.Sign(cls.decode(data))
+    for k in range(1, 101):
+        s.OnStatus(signed(real, status, k), k * 1e-3)
+        if k % 5 == 0:
+            s.OnCommand(signed(real, command, k // 5, k - 1), k * 1e-3 + 5e-4)
+    r = s.Report(0.1006, 0.1)
+    assert not r["second_source"] and r["command_sessions"] == ["0000000000000005"]
+    assert "SECOND SOURCE" not in format_report(0.1, r)
+    # A second controller session beside the real one: counted, not in the rates.
+    for k in range(101, 201):
+        s.OnStatus(signed(real, status, k), k * 1e-3)
+        if k % 5 == 0:
+            s.OnCommand(signed(real, command, k // 5, k - 1), k * 1e-3 + 5e-4)
+            s.OnCommand(signed(intruder, command, k // 5 + 1, k - 1), k * 1e-3 + 6e-4)
+    r = s.Report(0.2006, 0.1)
+    assert r["second_source"] and r["command_rejected"] == {"foreign_session": 20}
+    assert abs(r["command_rate_hz"] - 200) < 1 and r["command_missed"] == 0
+    assert "SECOND SOURCE" in format_report(0.2, r)
+    # After a second without it: gone. Then one forged command (no key): again.
+    t = 1.3
+    s.OnCommand(signed(real, command, 300, 199), t)
+    assert not s.Report(t, 1.0)["second_source"]
+    s.OnCommand(command(301, 199), t + 0.001)
+    r = s.Report(t + 0.002, 0.002)
+    assert r["second_source"] and r["command_rejected"]["unauthenticated"] == 1
+    # The robot's own alarm in its status.
+    s2 = LinkStats()
+    st = status_from_bundle(np.zeros(46), utime=1000, sequence=1, second_source=True)
+    s2.OnStatus(st.encode(), 0.001)
+    assert s2.Report(0.002, 0.001)["second_source"]

@@ -78,6 +78,7 @@ def test_round_trip():
     s.imu_linear_acceleration = [0.0, 0.0, 9.81]
     s.upper_body_enabled, s.base_enabled = True, False
     s.mode, s.last_command_sequence = MODE_DAMP, -1
+    s.second_source, s.session, s.mac = True, 2 ** 62 + 3, bytes(range(32))
     d = dreamer_status_t.decode(s.encode())
 
     def same(a, b):
@@ -87,6 +88,7 @@ def test_round_trip():
     c = dreamer_command_t()
     c.utime, c.sequence, c.status_sequence, c.mode = 7, 8, 41, MODE_RUN
     c.num_actuators, c.actuator_names, c.torque = 2, ["x", "y"], [1.0, -2.0]
+    c.session, c.mac = -5, bytes(range(100, 132))
     e = dreamer_command_t.decode(c.encode())
     for name in dreamer_command_t.__slots__:
         assert same(getattr(e, name), getattr(c, name)), name

@@ -13,7 +13,8 @@ flood of --flood random packets spread over the phase; valid statuses again for
 --recover-s; then nothing, listening for --listen-s. It records every command's
 arrival, mode and whether its torques are finite. The report (JSON) gives the
 figures, among them `damp_after_last_status_ms`: the time from the last status sent
-to the first DAMP command received (the controller's watchdog bound on the wire).
+to the first DAMP command received, on this process's clock (a busy process reads
+late: `--probe` measures it on the wire, see probe_main).
 """
 
 import argparse
@@ -42,7 +43,69 @@ def malformed_forms(good: bytes, rng) -> list:
             bytes(counted), good + b"\x00"]
 
 
+def probe_main(argv=None) -> int:
+    """`python -m dreamer_drake.hardware.adversary --probe --report-json PATH`: listens
+    to both channels until SIGTERM / SIGINT and reports, for the last status packet
+    heard (the type's fingerprint), the time to the first DAMP command heard after it
+    (`damp_after_last_status_ms`). It only peeks at the bytes and asks for real-time
+    scheduling (when allowed), so its clock is the wire's, not that of a busy sender."""
+    import os
+    import signal
+    import lcm as lcm_module
+    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+    from dreamer_drake.hardware.lcmtypes import MODE_DAMP, dreamer_command_t, dreamer_status_t
+    from dreamer_drake.hardware.messages import COMMAND_CHANNEL, STATUS_CHANNEL
+    p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary --probe")
+    p.add_argument("--probe", action="store_true")
+    p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)
+    p.add_argument("--report-json", required=True)
+    args = p.parse_args(argv)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))
+    except (OSError, AttributeError):
+        pass
+    stop = {"now": False}
+
+    def on_signal(signum, frame):
+        stop["now"] = True
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    status_fp = dreamer_status_t._get_packed_fingerprint()
+    command_fp = dreamer_command_t._get_packed_fingerprint()
+    last = {"status": None, "damp": None, "statuses": 0, "commands": 0}
+
+    def on_status(channel, data):
+        if data[:8] == status_fp:
+            last["status"] = time.perf_counter()
+            last["damp"] = None
+            last["statuses"] += 1
+
+    def on_command(channel, data):
+        if data[:8] == command_fp and len(data) > 32:
+            last["commands"] += 1
+            if data[32] == MODE_DAMP and last["damp"] is None and last["status"] is not None:
+                last["damp"] = time.perf_counter()
+    lc = lcm_module.LCM(args.lcm_url)
+    lc.subscribe(STATUS_CHANNEL, on_status).set_queue_capacity(10000)
+    lc.subscribe(COMMAND_CHANNEL, on_command).set_queue_capacity(10000)
+    print("probe listening", file=sys.stderr, flush=True)
+    while not stop["now"]:
+        try:
+            lc.handle_timeout(50)
+        except OSError:
+            pass
+    report = {"statuses": last["statuses"], "commands": last["commands"],
+              "damp_after_last_status_ms": None if last["damp"] is None
+              else 1e3 * (last["damp"] - last["status"])}
+    with open(args.report_json, "w") as f:
+        json.dump(report, f)
+    return 0
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--probe" in argv:
+        return probe_main(argv)
     import lcm as lcm_module
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN

@@ -108,12 +108,14 @@ class GuardedSerializer(SerializerInterface):
     """SerializerInterface of a generated LCM type whose Deserialize never raises:
     a packet that fails decode_bytes is stored as the type's Undecodable message.
     `check(data) -> MessageError | None`, when given, is applied to the raw bytes
-    first (the authentication)."""
+    first (the authentication); `sign(msg) -> bytes`, when given, encodes what a
+    publisher sends (session.py's Session.Sign)."""
 
-    def __init__(self, lcm_type, check=None):
+    def __init__(self, lcm_type, check=None, sign=None):
         SerializerInterface.__init__(self)
         self._lcm_type = lcm_type
         self._check = check
+        self._sign = sign
 
     def __repr__(self):
         return f"GuardedSerializer({self._lcm_type.__name__})"
@@ -125,7 +127,8 @@ class GuardedSerializer(SerializerInterface):
         abstract_value.set_value(received(self._lcm_type, bytes(buffer), self._check))
 
     def Serialize(self, abstract_value):
-        return abstract_value.get_value().encode()
+        msg = abstract_value.get_value()
+        return msg.encode() if self._sign is None else self._sign(msg)
 
 
 __all__ = ["decode_bytes", "received", "GuardedSerializer", "ReceivedStatus",

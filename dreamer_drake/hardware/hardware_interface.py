@@ -84,7 +84,8 @@ from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN, dreamer_command
 from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, REJECT_REASONS, STATUS_CHANNEL, MessageError, command_from_torques,
     decode_status, status_present, utime_of)
-from dreamer_drake.hardware.order import OrderLimits, OrderState, StatusOrder, check_order
+from dreamer_drake.hardware.order import OrderLimits, OrderState, check_order
+from dreamer_drake.hardware.watchdog import StatusValidator
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
 
@@ -163,7 +164,10 @@ class LinkStatus:
     order: OrderState = OrderState()  # the order checks' state (order.py)
     restarts: int = 0  # robot restarts recognised (order.py)
     restart_times: tuple = ()
-    second_source: bool = False  # another sender on the status channel (session.py)
+    # A second source: the newest valid status says the robot sees another command
+    # sender, or (GetLinkStatus, with the inbox) statuses of another session or
+    # failing the authentication arrived in the last second (session.py).
+    second_source: bool = False
 
     @property
     def rejected_total(self) -> int:
@@ -292,7 +296,7 @@ class StatusDecoder(LeafSystem):
                 state.get_mutable_discrete_state(self._good).SetFromVector(x)
                 changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
                                last_valid_time=t, last_valid_utime=int(msg.utime),
-                               order=order)
+                               order=order, second_source=bool(msg.second_source))
             else:
                 rejected = dict(link.rejected)
                 rejected[err.reason] = rejected.get(err.reason, 0) + 1
@@ -334,14 +338,18 @@ class StatusInbox(LeafSystem):
     LcmSubscriberSystem's received message; what the diagram reads is the delivered
     message in the context.
 
-    Checked on arrival, before anything that keeps time sees them: `check(data)`
-    (the session's authentication, when given), the decoding (guard.py: every packet
-    is decoded as it arrives), then the order and time checks (order.py, against this machine's
-    clock times `rate`). A message that fails is counted in `rejected` by reason and
+    Checked on arrival, before anything that keeps time sees them (watchdog.py's
+    StatusValidator): `check(data)` (the session's authentication, when given), the
+    decoding (guard.py), then the order and time checks (order.py, against this
+    machine's clock times `clock_rate`); the content is the decoder's to check. A message that fails is counted in `rejected` by reason and
     dropped: it never reaches the queue, the observers (the controller's schedule)
     or the decoder. When the order checks recognise a restart of the robot, the
     queue is cleared, the restart counted (`restarts`) and each on_restart handler
     called with (sequence, utime) of the new stream's status.
+
+    rebind_after (s): bind to one robot session (session.py): statuses of another
+    session are rejected (foreign_session) while the bound one is alive; a new
+    session after this long without the bound one is a robot restart.
 
     lcm: an LCM URL (not memq://: that would be a queue of its own, which the other
     end's DrakeLcm never reaches) or an lcm.LCM instance. clock_rate: the robot's
@@ -350,7 +358,7 @@ class StatusInbox(LeafSystem):
 
     def __init__(self, lcm, channel: str, capacity: int = 1000,
                  order: OrderLimits | None = None, check=None, clock_rate: float = 1.0,
-                 clock=time.perf_counter):
+                 clock=time.perf_counter, rebind_after: float | None = None):
         super().__init__()
         import lcm as lcm_package
         if not (isinstance(capacity, int) and capacity >= 1):
@@ -364,8 +372,8 @@ class StatusInbox(LeafSystem):
         self._queue = deque(maxlen=capacity)
         self._observers = []
         self._restart_handlers = []
-        self._order = StatusOrder(order or OrderLimits(period=0.001))
-        self._check = check
+        self._validator = StatusValidator(order or OrderLimits(period=0.001), check,
+                                          content=False, rebind_after=rebind_after)
         self._clock_rate = float(clock_rate)
         self._clock = clock
         self._floor_utime = None  # stamp of the message delivered last (this stream)
@@ -378,6 +386,11 @@ class StatusInbox(LeafSystem):
         self._subscription.set_queue_capacity(capacity)
         self._delivered = self.DeclareAbstractState(AbstractValue.Make(dreamer_status_t()))
         self.DeclareStateOutputPort("status", self._delivered)
+
+    def SecondSource(self) -> bool:
+        """Statuses of another session or failing the authentication in the last
+        second, or the robot reporting a second command source."""
+        return self._validator.Alarm(self._clock() * self._clock_rate)
 
     @property
     def undecodable(self) -> int:
@@ -399,27 +412,16 @@ class StatusInbox(LeafSystem):
     def _OnMessage(self, channel, data: bytes) -> None:
         try:  # never raise into LCM's C callback
             data = bytes(data)
-            err = self._check(data) if self._check is not None else None
+            msg, err, restarted = self._validator.Check(data, self._clock() * self._clock_rate)
             if err is not None:
                 return self._Reject(err)
-            msg = received(dreamer_status_t, data)
-            if msg.error is not None:
-                return self._Reject(msg.error)
-            utime, seq = msg.utime, msg.sequence
-            reason, restarted = self._order.Check(seq, utime,
-                                                  self._clock() * self._clock_rate)
-            if reason is not None:
-                last = self._order.state
-                return self._Reject(MessageError(reason, f"sequence {seq}, stamp {utime} us "
-                                                 f"after sequence {last.sequence}, stamp "
-                                                 f"{last.utime} us"))
             if restarted:
                 self.restarts += 1
                 self._queue.clear()
                 self._floor_utime = None
                 for handler in self._restart_handlers:
-                    handler(seq, utime)
-            self._queue.append((utime, msg))
+                    handler(msg.sequence, msg.utime)
+            self._queue.append((msg.utime, msg))
         except Exception as e:
             self._Reject(MessageError("malformed", repr(e)))
             return
@@ -513,6 +515,25 @@ class CommandEncoder(LeafSystem):
             status_sequence=answered, mode=mode))
 
 
+class GatedPublisher(LeafSystem):
+    """Publishes the command input every period, at offset, through a CommandGate
+    (watchdog.py) instead of an LcmPublisherSystem: the gate numbers the commands and
+    holds RUN back while its watchdog is tripped.
+
+      in   command   AbstractValue[dreamer_command_t]
+    """
+
+    def __init__(self, gate, period: float, offset: float):
+        super().__init__()
+        self.gate = gate
+        self._in = self.DeclareAbstractInputPort("command",
+                                                 AbstractValue.Make(dreamer_command_t()))
+        self.DeclarePeriodicPublishEvent(period, offset, self._Publish)
+
+    def _Publish(self, context):
+        self.gate.Publish(self._in.Eval(context))
+
+
 def handle_drake_lcm(lcm, timeout_ms: int) -> int:
     """DrakeLcm.HandleSubscriptions, a wait that a signal interrupts ending early
     (0 handled) instead of raising."""
@@ -527,9 +548,12 @@ class HardwareInterface(Diagram):
     memq://) or an LCM URL."""
 
     def __init__(self, lcm=None, config: HardwareInterfaceConfig | None = None,
-                 pump_lcm: bool = True, status_inbox: bool = False, clock_rate: float = 1.0):
+                 pump_lcm: bool = True, status_inbox: bool = False, clock_rate: float = 1.0,
+                 gate=None, status_check=None):
         """clock_rate (status_inbox): the robot's clock against this machine's, for the
-        inbox's arrival checks."""
+        inbox's arrival checks. gate: a watchdog.CommandGate every command is published
+        through (default: an LcmPublisherSystem). status_check(data) -> MessageError |
+        None: applied to every status's bytes first (the session's authentication)."""
         super().__init__()
         self.config = config or HardwareInterfaceConfig()
         self.config.Validate()
@@ -549,17 +573,23 @@ class HardwareInterface(Diagram):
             self.inbox = self.subscriber = b.AddNamedSystem(
                 "status_inbox", StatusInbox(lcm.get_lcm_url(), c.status_channel,
                                             order=c.StatusOrderLimits(),
-                                            clock_rate=clock_rate))
+                                            check=status_check, clock_rate=clock_rate,
+                                            rebind_after=c.watchdog_timeout))
         else:
             self.subscriber = b.AddNamedSystem("status_subscriber", LcmSubscriberSystem(
-                c.status_channel, GuardedSerializer(dreamer_status_t), lcm))
+                c.status_channel, GuardedSerializer(dreamer_status_t, status_check), lcm))
         self.decoder = b.AddNamedSystem("status_decoder", StatusDecoder(
             c, order_checks=not status_inbox))
         self.encoder = b.AddNamedSystem("command_encoder", CommandEncoder(c))
-        self.publisher = b.AddNamedSystem("command_publisher", LcmPublisherSystem.Make(
-            channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
-            publish_period=c.command_period, publish_offset=c.publish_offset,
-            use_cpp_serializer=False))
+        self.gate = gate
+        if gate is not None:
+            self.publisher = b.AddNamedSystem("command_publisher", GatedPublisher(
+                gate, c.command_period, c.publish_offset))
+        else:
+            self.publisher = b.AddNamedSystem("command_publisher", LcmPublisherSystem.Make(
+                channel=c.command_channel, lcm_type=dreamer_command_t, lcm=lcm,
+                publish_period=c.command_period, publish_offset=c.publish_offset,
+                use_cpp_serializer=False))
         b.Connect(self.subscriber.get_output_port(), self.decoder.GetInputPort("status"))
         b.Connect(self.decoder.GetOutputPort("link_status"),
                   self.encoder.GetInputPort("link_status"))
@@ -621,7 +651,8 @@ class HardwareInterface(Diagram):
         for reason, n in self.inbox.rejected.items():
             rejected[reason] = rejected.get(reason, 0) + n
         return replace(link, rejected=rejected, restarts=link.restarts + self.inbox.restarts,
-                       last_reject=self.inbox.last_reject or link.last_reject)
+                       last_reject=self.inbox.last_reject or link.last_reject,
+                       second_source=link.second_source or self.inbox.SecondSource())
 
     def DampCommand(self, t: float, sequence: int) -> dreamer_command_t:
         """A MODE_DAMP command (zero torques), e.g. to publish when stopping."""
@@ -629,9 +660,13 @@ class HardwareInterface(Diagram):
                                     sequence=sequence, status_sequence=-1, mode=MODE_DAMP)
 
     def PublishCommand(self, msg: dreamer_command_t) -> None:
-        self.lcm.Publish(self.config.command_channel, msg.encode())
+        """Publishes msg (through the gate, renumbered, when there is one)."""
+        if self.gate is not None:
+            self.gate.Publish(msg)
+        else:
+            self.lcm.Publish(self.config.command_channel, msg.encode())
 
 
 __all__ = ["HardwareInterface", "HardwareInterfaceConfig", "LinkStatus", "StatusDecoder",
-           "StatusInbox",
+           "StatusInbox", "GatedPublisher",
            "CommandEncoder", "LINK_STATES", "DEFAULT_LCM_URL", "REJECT_REASONS"]

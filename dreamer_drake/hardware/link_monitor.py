@@ -15,8 +15,14 @@ Every --interval seconds it prints (or, with --json, writes one JSON object per 
                            command asks it to run, or no command came for 50 ms
       link                 "down" when no status came for 50 ms
 and the packets it could not use, by reason (guard.py: bad_fingerprint, malformed;
-order.py: old_sequence, time_backwards, time_jump, sequence_jump), per channel. A
-packet that fails is counted and changes nothing else: no rate, sequence or mode.
+order.py: old_sequence, time_backwards, time_jump, sequence_jump; with the link's key,
+session.py: unauthenticated), per channel. A packet that fails is counted and changes
+nothing else: no rate, sequence or mode.
+
+SECOND SOURCE (`second_source` in --json): commands of two sessions within the last
+second, a command failing the authentication (with the key), or the robot's own
+alarm in its status (it saw another command sender). The sessions seen are reported
+(`command_sessions`, `status_sessions`).
 """
 
 import json
@@ -33,8 +39,14 @@ _MODE_NAMES = {0: "off", 1: "damp", 2: "run"}
 class LinkStats:
     """Counts what it is fed (raw message bytes and their arrival times, s)."""
 
-    def __init__(self):
+    def __init__(self, verify=None):
+        """verify(data) -> MessageError | None: the link key's check (session.py)."""
         from dreamer_drake.hardware.realtime import ArrivalLog
+        self._verify = verify
+        self._sessions = {"status": {}, "command": {}}  # session -> last arrival
+        self._bound, self._bound_time = {}, {}
+        self.robot_alarm = False
+        self._foreign_time = None  # newest command that failed the authentication
         self._arrivals = ArrivalLog()
         self.status_total = 0
         self.command_total = 0
@@ -74,15 +86,39 @@ class LinkStats:
             return False
         return True
 
+    def _Session(self, which, msg, t) -> bool:
+        """Whether msg is of the channel's session: the first one heard, until it has
+        been silent for STALE_S (then the next one heard: a restarted sender). A
+        message of another session is a second sender: counted, not fed to the
+        order checks (they follow one stream)."""
+        seen = self._sessions[which]
+        session = int(msg.session)
+        seen[session] = t
+        bound = self._bound.get(which)
+        if bound is None or (bound != session and t - self._bound_time[which] > STALE_S):
+            self._bound[which] = bound = session
+        if session == bound:
+            self._bound_time[which] = t
+        for old in [k for k, u in seen.items() if t - u > 1.0]:
+            del seen[old]
+        return session == bound
+
+    def SecondSource(self, now: float) -> bool:
+        live = [s for s, u in self._sessions["command"].items() if now - u <= 1.0]
+        return len(live) > 1 or self.robot_alarm or (
+            self._foreign_time is not None and now - self._foreign_time <= 1.0)
+
     def OnStatus(self, data: bytes, t: float) -> None:
         from dreamer_drake.hardware.guard import received
         from dreamer_drake.hardware.lcmtypes import dreamer_status_t
-        msg = received(dreamer_status_t, data)
+        msg = received(dreamer_status_t, data, self._verify)
         if msg.error is not None:
             self.status_undecodable += 1
             return self._Reject("status", msg.error.reason)
+        self._Session("status", msg, t)
         if not self._Order("status", msg, t):
             return
+        self.robot_alarm = bool(msg.second_source)
         seq = int(msg.sequence)
         self.status_total += 1
         self.w_status += 1
@@ -97,9 +133,13 @@ class LinkStats:
     def OnCommand(self, data: bytes, t: float) -> None:
         from dreamer_drake.hardware.guard import received
         from dreamer_drake.hardware.lcmtypes import dreamer_command_t
-        msg = received(dreamer_command_t, data)
+        msg = received(dreamer_command_t, data, self._verify)
         if msg.error is not None:
+            if msg.error.reason == "unauthenticated":
+                self._foreign_time = t
             return self._Reject("command", msg.error.reason)
+        if not self._Session("command", msg, t):
+            return self._Reject("command", "foreign_session")
         if not self._Order("command", msg, t):
             return
         seq, status_seq = int(msg.sequence), int(msg.status_sequence)
@@ -140,6 +180,11 @@ class LinkStats:
             "status_rejected": dict(self.rejected["status"]),
             "command_rejected": dict(self.rejected["command"]),
             "link": "up" if link_up else "down",
+            "second_source": self.SecondSource(now),
+            "command_sessions": sorted(f"{s & (2 ** 64 - 1):016x}"
+                                       for s in self._sessions["command"]),
+            "status_sessions": sorted(f"{s & (2 ** 64 - 1):016x}"
+                                      for s in self._sessions["status"]),
             "robot_watchdog": "tripped" if robot_tripped else ("ok" if link_up else "unknown"),
             "controller_watchdog": "tripped" if controller_tripped else
             ("ok" if commands_flow else "unknown"),
@@ -158,7 +203,9 @@ def format_report(t: float, r: dict) -> str:
             f"ages {f(r['status_age_ms'], '.1f')}/{f(r['command_age_ms'], '.1f')} ms  "
             f"robot {r['robot_mode'] or '-'} (watchdog {r['robot_watchdog']})  "
             f"controller {r['command_mode'] or '-'} (watchdog {r['controller_watchdog']})"
-            + _rejected_text(r))
+            + _rejected_text(r)
+            + ("  SECOND SOURCE (another command sender on the link)"
+               if r.get("second_source") else ""))
 
 
 def _rejected_text(r: dict) -> str:
@@ -177,6 +224,9 @@ def add_arguments(parser):
     parser.add_argument("--duration", type=float, default=0.0,
                         help="stop after this long (s; 0: until Ctrl-C)")
     parser.add_argument("--json", action="store_true", help="one JSON object per report")
+    parser.add_argument("--key-file", default=None, metavar="PATH",
+                        help="the link's pre-shared key, to check the messages' "
+                        "authentication (default $DREAMER_LINK_KEY_FILE or $DREAMER_LINK_KEY)")
 
 
 def main(args) -> int:
@@ -188,12 +238,20 @@ def main(args) -> int:
 
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     from dreamer_drake.hardware.messages import COMMAND_CHANNEL, STATUS_CHANNEL
+    from dreamer_drake.hardware.session import Session, load_key
+    try:
+        key = load_key(args.key_file)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     url = args.lcm_url or DEFAULT_LCM_URL
     try:
         lc = lcm_module.LCM(url)
     except Exception as e:  # lcm raises a bare Exception for a bad provider
         raise UsageError(f"--lcm-url {url}: {e}") from None
-    stats = LinkStats()
+    session = Session(key)
+    print(f"[link-status] {session.Describe().split('; session')[0]}", file=sys.stderr,
+          flush=True)
+    stats = LinkStats(session.Verify if key is not None else None)
     lc.subscribe(args.status_channel or STATUS_CHANNEL,
                  lambda ch, data: stats.OnStatus(data, time.perf_counter()))
     lc.subscribe(args.command_channel or COMMAND_CHANNEL,

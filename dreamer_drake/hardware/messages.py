@@ -81,7 +81,8 @@ def _finite(what, values):
 
 
 def status_from_bundle(bundle, *, utime: int, sequence: int, mode: int = MODE_RUN,
-                       last_command_sequence: int = -1) -> dreamer_status_t:
+                       last_command_sequence: int = -1,
+                       second_source: bool = False) -> dreamer_status_t:
     """The status message of one sensor-bundle sample."""
     x = np.asarray(bundle, dtype=float)
     L = SENSOR_BUNDLE
@@ -102,6 +103,9 @@ def status_from_bundle(bundle, *, utime: int, sequence: int, mode: int = MODE_RU
     msg.base_enabled = bool(enable[1] > 0.5)
     msg.mode = int(mode)
     msg.last_command_sequence = int(last_command_sequence)
+    msg.second_source = bool(second_source)
+    msg.session = 0
+    msg.mac = bytes(32)  # (session.py signs)
     return msg
 
 
@@ -152,6 +156,8 @@ def command_from_torques(torques, *, utime: int, sequence: int, status_sequence:
     msg.num_actuators = len(_ACTUATORS)
     msg.actuator_names = _ACTUATORS
     msg.torque = [float(v) for v in torques]
+    msg.session = 0
+    msg.mac = bytes(32)  # (session.py signs)
     return msg
 
 

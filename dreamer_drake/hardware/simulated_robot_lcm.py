@@ -32,6 +32,12 @@ Checks, in this order (a rejected command is counted by reason and ignored: for 
 watchdog it never arrived):
   bytes      a packet that is not a dreamer_command_t (guard.py: bad_fingerprint,
              malformed)
+  session    unauthenticated (guard.py, before decoding, with the session's key: the mac does not match);
+             foreign_session: another controller session than the one obeyed, while
+             that one is alive (a valid command within watchdog_timeout); after that
+             a new session binds (a restarted controller: its numbering afresh). Both
+             raise the second_source alarm for SECOND_SOURCE_HOLD (1 s), reported in
+             every status
   order      its sequence must follow the last valid command's and its time stamp
              must not go back or run ahead (order.py, against this robot's clock:
              old_sequence, time_backwards, time_jump, sequence_jump); a restarted
@@ -63,6 +69,7 @@ from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, STATUS_CHANNEL, MessageError, command_present, decode_command,
     status_from_bundle, utime_of)
 from dreamer_drake.hardware.order import OrderLimits, OrderState, check_order
+from dreamer_drake.hardware.session import ALARM_REASONS, SECOND_SOURCE_HOLD, Session
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE_SIZE
 
@@ -149,7 +156,12 @@ class RobotLinkStatus:
     last_serial: int = -1  # of the newest packet seen (guard.py)
     order: OrderState = OrderState()  # the commands' order checks (order.py)
     restarts: int = 0  # controller restarts recognised
-    second_source: bool = False  # another command sender seen (session.py)
+    bound_session: int | None = None  # the controller session obeyed (session.py)
+    rebinds: int = 0  # new controller sessions bound after the old one went silent
+    # The alarm: commands of another session or failing the authentication in the
+    # last SECOND_SOURCE_HOLD s (session.py); reported in every status.
+    second_source: bool = False
+    second_source_time: float = float("nan")
 
     @property
     def rejected_total(self) -> int:
@@ -236,11 +248,21 @@ class CommandDecoder(LeafSystem):
             err, order = None, link.order
             if serial is not None:
                 changes["last_serial"] = serial
+            rebind = False
             if is_undecodable(msg):
                 err = msg.error
             else:
                 changes["last_sequence"] = int(msg.sequence)
-                order, reason, restarted = check_order(link.order, self._order, msg.sequence,
+                session, base = int(msg.session), link.order
+                if link.bound_session is not None and session != link.bound_session:
+                    if not math.isnan(link.last_valid_time) and \
+                            t - link.last_valid_time <= self.config.watchdog_timeout + 1e-9:
+                        err = MessageError("foreign_session", f"session {session:x}, "
+                                           f"obeying {link.bound_session:x}")
+                    else:  # the bound controller is gone: a new one may take over
+                        rebind, base = True, OrderState()
+            if err is None and not is_undecodable(msg):
+                order, reason, restarted = check_order(base, self._order, msg.sequence,
                                                        msg.utime, t)
                 if reason is not None:
                     err = MessageError(reason, f"command sequence {msg.sequence}, stamp "
@@ -261,11 +283,16 @@ class CommandDecoder(LeafSystem):
                                                           - link.last_valid_sequence - 1)
                 changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
                                last_valid_time=t, last_status_sequence=int(msg.status_sequence),
-                               commanded_mode=mode, torques=tuple(tau.tolist()), order=order)
+                               commanded_mode=mode, torques=tuple(tau.tolist()), order=order,
+                               bound_session=int(msg.session))
+                if rebind:
+                    changes["rebinds"] = link.rebinds + 1
             else:
                 rejected = dict(link.rejected)
                 rejected[err.reason] = rejected.get(err.reason, 0) + 1
                 changes.update(rejected=rejected, last_reject=str(err))
+                if err.reason in ALARM_REASONS:
+                    changes["second_source_time"] = t
         c = self.config
         last_valid = changes.get("last_valid_time", link.last_valid_time)
         commanded = changes.get("commanded_mode", link.commanded_mode)
@@ -297,6 +324,10 @@ class CommandDecoder(LeafSystem):
         t = context.get_time()
         link = context.get_abstract_state(self._link).get_value()
         mode, reason, changes = self._Resolve(context, link)
+        seen = changes.get("second_source_time", link.second_source_time)
+        alarm = not math.isnan(seen) and t - seen <= SECOND_SOURCE_HOLD + 1e-9
+        if alarm != link.second_source:
+            changes["second_source"] = alarm
         if not changes and mode == link.mode:
             return  # nothing new (the state keeps its value)
         changes["t"] = t
@@ -341,7 +372,8 @@ class StatusEncoder(LeafSystem):
         return status_from_bundle(self._bundle_in.Eval(context),
                                   utime=utime_of(max(k, 0) * self._period), sequence=seq,
                                   mode=MODE_CODE[link.mode],
-                                  last_command_sequence=link.last_valid_sequence)
+                                  last_command_sequence=link.last_valid_sequence,
+                                  second_source=link.second_source)
 
     def _Calc(self, context, output):
         output.set_value(self.Message(context))
@@ -359,8 +391,11 @@ class SimulatedRobotLcm(Diagram):
     lcm: a DrakeLcm or an LCM URL."""
 
     def __init__(self, robot, lcm=None, config: RobotLinkConfig | None = None,
-                 pump_lcm: bool = True):
+                 pump_lcm: bool = True, session: Session | None = None):
+        """session: this robot's (session.py; default: no key, a random id): it signs
+        the statuses and checks the commands' authentication."""
         super().__init__()
+        self.session = session or Session(None)
         from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
         self.config = config or RobotLinkConfig()
         self.config.Validate()
@@ -377,16 +412,15 @@ class SimulatedRobotLcm(Diagram):
         if pump_lcm:
             self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
         self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem(
-            c.command_channel, GuardedSerializer(dreamer_command_t), lcm))
+            c.command_channel, GuardedSerializer(dreamer_command_t, self.session.Verify), lcm))
         self.robot = b.AddSystem(robot)
         self.decoder = b.AddNamedSystem("motor_server", CommandDecoder(
             plant_period, c, robot.control_model_indices.effort_limits))
         self.encoder = b.AddNamedSystem("status_encoder", StatusEncoder(sample_period,
                                                                         c.publish_offset))
-        self.publisher = b.AddNamedSystem("status_publisher", LcmPublisherSystem.Make(
-            channel=c.status_channel, lcm_type=dreamer_status_t, lcm=lcm,
-            publish_period=sample_period, publish_offset=c.publish_offset,
-            use_cpp_serializer=False))
+        self.publisher = b.AddNamedSystem("status_publisher", LcmPublisherSystem(
+            c.status_channel, GuardedSerializer(dreamer_status_t, sign=self.session.Sign),
+            lcm, publish_period=sample_period, publish_offset=c.publish_offset))
         # The drives' joint velocities: the actuated joints of the true state.
         from pydrake.systems.primitives import MatrixGain
         idx = robot.control_model_indices
@@ -425,7 +459,7 @@ class SimulatedRobotLcm(Diagram):
         outside a simulator step (before the start). Returns the message."""
         ctx = self.encoder.GetMyContextFromRoot(root_context)
         msg = self.encoder.Message(ctx, sequence=sequence)
-        self.lcm.Publish(self.config.status_channel, msg.encode())
+        self.lcm.Publish(self.config.status_channel, self.session.Sign(msg))
         return msg
 
     def SetSequenceOffset(self, root_context, offset: int) -> None:

@@ -16,11 +16,11 @@ class dreamer_command_t(object):
     rejected (counted), and the robot's watchdog acts as if nothing had arrived.
     """
 
-    __slots__ = ["utime", "sequence", "status_sequence", "mode", "num_actuators", "actuator_names", "torque"]
+    __slots__ = ["utime", "sequence", "status_sequence", "mode", "num_actuators", "actuator_names", "torque", "session", "mac"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "int32_t", "string", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "int32_t", "string", "double", "int64_t", "byte"]
 
-    __dimensions__ = [None, None, None, None, None, ["num_actuators"], ["num_actuators"]]
+    __dimensions__ = [None, None, None, None, None, ["num_actuators"], ["num_actuators"], None, [32]]
 
     MODE_OFF = 0
     """ Motors off (no torque). 0, so that an all-zero message is the safe one. """
@@ -65,6 +65,20 @@ class dreamer_command_t(object):
         """ LCM Type: string[num_actuators] """
         self.torque = []
         """ LCM Type: double[num_actuators] """
+        self.session = 0
+        """
+        The controller's session: a random id drawn when it starts. The robot obeys one
+        session at a time and rejects (and reports) commands of any other.
+        LCM Type: int64_t
+        """
+
+        self.mac = b""
+        """
+        HMAC-SHA256, with the link's pre-shared key, of every byte of the encoded
+        message before this field (fingerprint included); all zero without a key.
+        LCM Type: byte[32]
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -80,6 +94,8 @@ class dreamer_command_t(object):
             buf.write(__actuator_names_encoded)
             buf.write(b"\0")
         buf.write(struct.pack('>%dd' % self.num_actuators, *self.torque[:self.num_actuators]))
+        buf.write(struct.pack(">q", self.session))
+        buf.write(bytearray(self.mac[:32]))
 
     @staticmethod
     def decode(data: bytes):
@@ -100,12 +116,14 @@ class dreamer_command_t(object):
             __actuator_names_len = struct.unpack('>I', buf.read(4))[0]
             self.actuator_names.append(buf.read(__actuator_names_len)[:-1].decode('utf-8', 'replace'))
         self.torque = struct.unpack('>%dd' % self.num_actuators, buf.read(self.num_actuators * 8))
+        self.session = struct.unpack(">q", buf.read(8))[0]
+        self.mac = buf.read(32)
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if dreamer_command_t in parents: return 0
-        tmphash = (0xa6a89431b508d158) & 0xffffffffffffffff
+        tmphash = (0x6f0122b6e7baa77c) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

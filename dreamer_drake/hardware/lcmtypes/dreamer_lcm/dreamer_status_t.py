@@ -16,11 +16,11 @@ class dreamer_status_t(object):
     the order is free, but every name it needs must be present exactly once.
     """
 
-    __slots__ = ["utime", "sequence", "num_joints", "joint_names", "position", "velocity", "num_actuators", "actuator_names", "measured_torque", "imu_angular_velocity", "imu_linear_acceleration", "upper_body_enabled", "base_enabled", "mode", "last_command_sequence"]
+    __slots__ = ["utime", "sequence", "num_joints", "joint_names", "position", "velocity", "num_actuators", "actuator_names", "measured_torque", "imu_angular_velocity", "imu_linear_acceleration", "upper_body_enabled", "base_enabled", "mode", "last_command_sequence", "second_source", "session", "mac"]
 
-    __typenames__ = ["int64_t", "int64_t", "int32_t", "string", "double", "double", "int32_t", "string", "double", "double", "double", "boolean", "boolean", "int8_t", "int64_t"]
+    __typenames__ = ["int64_t", "int64_t", "int32_t", "string", "double", "double", "int32_t", "string", "double", "double", "double", "boolean", "boolean", "int8_t", "int64_t", "boolean", "int64_t", "byte"]
 
-    __dimensions__ = [None, None, None, ["num_joints"], ["num_joints"], ["num_joints"], None, ["num_actuators"], ["num_actuators"], [3], [3], None, None, None, None]
+    __dimensions__ = [None, None, None, ["num_joints"], ["num_joints"], ["num_joints"], None, ["num_actuators"], ["num_actuators"], [3], [3], None, None, None, None, None, None, [32]]
 
     def __init__(self):
         self.utime = 0
@@ -86,6 +86,26 @@ class dreamer_status_t(object):
 
         self.last_command_sequence = 0
         """ LCM Type: int64_t """
+        self.second_source = False
+        """
+        The robot's alarm: a second command source (commands of another session, or
+        commands that fail the authentication) seen in the last second.
+        LCM Type: boolean
+        """
+
+        self.session = 0
+        """
+        The robot's session: a random id drawn when it starts (a new one after a reboot).
+        LCM Type: int64_t
+        """
+
+        self.mac = b""
+        """
+        HMAC-SHA256, with the link's pre-shared key, of every byte of the encoded
+        message before this field (fingerprint included); all zero without a key.
+        LCM Type: byte[32]
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -111,7 +131,8 @@ class dreamer_status_t(object):
         buf.write(struct.pack('>%dd' % self.num_actuators, *self.measured_torque[:self.num_actuators]))
         buf.write(struct.pack('>3d', *self.imu_angular_velocity[:3]))
         buf.write(struct.pack('>3d', *self.imu_linear_acceleration[:3]))
-        buf.write(struct.pack(">bbbq", self.upper_body_enabled, self.base_enabled, self.mode, self.last_command_sequence))
+        buf.write(struct.pack(">bbbqbq", self.upper_body_enabled, self.base_enabled, self.mode, self.last_command_sequence, self.second_source, self.session))
+        buf.write(bytearray(self.mac[:32]))
 
     @staticmethod
     def decode(data: bytes):
@@ -144,12 +165,15 @@ class dreamer_status_t(object):
         self.upper_body_enabled = bool(struct.unpack('b', buf.read(1))[0])
         self.base_enabled = bool(struct.unpack('b', buf.read(1))[0])
         self.mode, self.last_command_sequence = struct.unpack(">bq", buf.read(9))
+        self.second_source = bool(struct.unpack('b', buf.read(1))[0])
+        self.session = struct.unpack(">q", buf.read(8))[0]
+        self.mac = buf.read(32)
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if dreamer_status_t in parents: return 0
-        tmphash = (0x5f3bd410df6b0963) & 0xffffffffffffffff
+        tmphash = (0xc14d346e9ef5ed1b) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None
