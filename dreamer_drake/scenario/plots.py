@@ -25,29 +25,56 @@ def plot_run(result, scenario, path=None) -> Figure:
     """The figure of a run, saved as PNG to `path` if given; shown inline as a
     notebook cell's value."""
     t, y, S = result.times, result.signals, SIGNAL
-    fig = RunFigure(figsize=(9, 11))
-    ax = fig.subplots(4, 1, sharex=True)
+    fig = RunFigure(figsize=(9, 13))
+    ax = fig.subplots(5, 1, sharex=True)
     ax[0].plot(t, 100 * (y[S["com_x"]] - y[S["centroid_x"]]), label="x")
     ax[0].plot(t, 100 * (y[S["com_y"]] - y[S["centroid_y"]]), label="y")
-    ax[0].set_ylabel("CoM - support centroid (cm)")
-    ax[0].legend()
-    for k, axis in enumerate("xyz"):
-        line, = ax[1].plot(t, y[S[f"hand_{axis}"]], label=f"hand {axis}")
-        if np.any(np.isfinite(y[S[f"hand_goal_{axis}"]])):
-            ax[1].plot(t, y[S[f"hand_goal_{axis}"]], "--", color=line.get_color())
-    ax[1].set_ylabel("hand position (m)")
-    ax[1].legend(fontsize=8)
+    ax[0].set_ylabel("CoM - support\ncentroid (cm)")
+    ax[0].legend(fontsize=8)
+    # The tracking error on its own axis (mm): on the position's metre axis a
+    # millimetre error does not show.
+    hand = y[[S["hand_x"], S["hand_y"], S["hand_z"]]]
+    goal = y[[S["hand_goal_x"], S["hand_goal_y"], S["hand_goal_z"]]]
+    hb = y[[S["hand_base_x"], S["hand_base_y"], S["hand_base_z"]]]
+    hb_goal = y[[S["hand_base_goal_x"], S["hand_base_goal_y"], S["hand_base_goal_z"]]]
+    shown = False
+    for err, label in ((np.linalg.norm(hand - goal, axis=0), "hand - goal (world)"),
+                       (np.linalg.norm(hb - hb_goal, axis=0), "hand - goal (base frame)")):
+        if np.any(np.isfinite(err)):
+            ax[1].plot(t, 1000 * err, label=label)
+            shown = True
+    if shown:
+        ax[1].legend(fontsize=8)
+    ax[1].set_ylabel("hand error (mm)")
     ax[2].plot(t, y[S["base_x"]], label="base x")
     ax[2].plot(t, y[S["base_y"]], label="base y")
-    ax[2].plot(t, np.hypot(y[S["base_vx"]], y[S["base_vy"]]), label="speed (m/s)")
-    ax[2].plot(t, y[S["tilt_deg"]] / 10, label="tilt / 10 (deg)")
-    ax[2].legend(fontsize=8)
+    ax[2].set_ylabel("base position (m)")
+    ax[2].legend(fontsize=8, loc="upper left")
+    ax[3].plot(t, np.hypot(y[S["base_vx"]], y[S["base_vy"]]), label="base speed")
+    ax[3].set_ylabel("base speed (m/s)")
+    tilt = ax[3].twinx()
+    tilt.plot(t, y[S["tilt_deg"]], color="tab:red", label="tilt")
+    tilt.set_ylabel("base tilt (deg)", color="tab:red")
     for k, name in enumerate(ACTUATED_JOINTS):
-        ax[3].plot(t, result.torques[k], lw=0.8, label=name)
-    ax[3].set_ylabel("motor torque (N m)")
-    ax[3].set_xlabel("time (s)")
-    ax[3].legend(fontsize=6, ncol=4)
-    fig.suptitle(scenario.name or "scenario")
+        ax[4].plot(t, result.torques[k], lw=0.8, label=name)
+    ax[4].set_ylabel("motor torque (N m)")
+    ax[4].set_xlabel("time (s)")
+    ax[4].legend(fontsize=6, ncol=4)
+    # Pushes shaded, skill changes as vertical lines, on every panel.
+    for push in scenario.disturbances.pushes:
+        for a in ax:
+            a.axvspan(push.start_time, push.start_time + push.duration, color="0.85", zorder=0)
+    for when, before, after, reason in getattr(result, "fsm_transitions", []):
+        for a in ax:
+            a.axvline(when, color="0.4", lw=0.8, ls=":")
+        ax[0].annotate(after, (when, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                       rotation=90, va="top", ha="right")
+    title = scenario.name or "scenario"
+    if scenario.disturbances.pushes:
+        title += " (pushes shaded, skill changes dotted)"
+    elif getattr(result, "fsm_transitions", []):
+        title += " (skill changes dotted)"
+    fig.suptitle(title)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
