@@ -101,3 +101,14 @@ class ControllerMemory:
     projectors: dict = field(default_factory=dict)
     hand_force: HandForceObserverState = field(default_factory=HandForceObserverState)
     last_tau: np.ndarray | None = None
+
+    def Advanced(self) -> "ControllerMemory":
+        """A copy the next tick may change: its own projectors dict; the values in it,
+        the observer's state and last_tau are replaced by a tick, never changed in
+        place."""
+        return ControllerMemory(dict(self.projectors), self.hand_force, self.last_tau)
+
+    def __deepcopy__(self, memo):
+        # Once in a context a memory is never changed in place (the controller's update
+        # works on Advanced()), so Drake's copies of abstract state can share it.
+        return self

@@ -491,8 +491,12 @@ class WholeBodyControl:
         P, rank = U_r @ U_r.T, U_r.shape[1]
         with_derivatives = skill.posture_law == "weighted"
         if with_derivatives:
-            history = memory.projectors.setdefault(task.name, ProjectorHistory())
+            # A new history, not the old one changed: memories share their values.
+            history = memory.projectors.get(task.name)
+            history = copy.copy(history) if isinstance(history, ProjectorHistory) \
+                else ProjectorHistory()
             P_dot, P_ddot = history.Update(tick.t, P, rank, self.projector_filter_tau)
+            memory.projectors[task.name] = history
         else:
             P_dot = P_ddot = None
         u = weighted_posture_command(P, P_dot, P_ddot, eps, eps_dot, xdd_goal, kp, kv,

@@ -12,8 +12,6 @@ a real-time controller: the torque computed from the inputs at tick k is output 
 tick k+1. Its state is the held torque, the last status and the posture law's history.
 """
 
-import copy
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -46,11 +44,8 @@ class WholeBodyController(LeafSystem):
     def _Update(self, context, state):
         x = self._state_in.Eval(context)
         nq = self.model.nq
-        memory = context.get_abstract_state(self._memory).get_value()
-        memory = copy.copy(memory)  # the context's value must not be mutated in place
-        memory.projectors = dict(memory.projectors)
-        for key, hist in memory.projectors.items():
-            memory.projectors[key] = copy.copy(hist)
+        # The context's value must not be changed in place.
+        memory = context.get_abstract_state(self._memory).get_value().Advanced()
         result = self.control.Compute(x[:nq], x[nq:], self._normals_in.Eval(context),
                                       self._skill_in.Eval(context), context.get_time(), memory)
         state.get_mutable_discrete_state(self._tau).set_value(result.tau)
