@@ -289,3 +289,21 @@ def test_torque_limiter_random(model):
 def test_unknown_backend(model):
     with pytest.raises(ValueError, match="backend 'fast' unknown"):
         WholeBodyControl(model, backend="fast")
+
+
+def test_com_rows_from_momentum(model):
+    """J_com and J̇_com v read off M(q) and C(q, v) v equal Drake's CoM functions."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+    from dreamer_drake.tasks.com_task import com_rows_from_momentum
+    plant, ctx, W = model.plant, model.context, model.world_frame
+    kV = JacobianWrtVariable.kV
+    for q, v in _states(model, N_STATES // 4, seed=11):
+        model.SetState(q, v)
+        J, bias = com_rows_from_momentum(model, plant.CalcMassMatrix(ctx),
+                                         plant.CalcBiasTerm(ctx))
+        J_drake = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+            ctx, [model.model_instance], kV, W, W)[:2]
+        bias_drake = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+            ctx, [model.model_instance], kV, W, W)[:2]
+        _close(J, J_drake, "J_com")
+        assert np.max(np.abs(bias - bias_drake)) <= 1e-12 * max(1.0, np.max(np.abs(bias_drake)))

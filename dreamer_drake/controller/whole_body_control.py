@@ -175,6 +175,7 @@ class WholeBodyControl:
             timing["model_and_constraints"] = t1 - t0
         dyn = CalcConstrainedDynamics(m.plant, m.context, m.U, rows.J, rows.Jdot_v,
                                       self.backend)
+        A, b = dyn.A, dyn.b  # before an external force enters b
         if timing is not None:
             t2 = time.perf_counter()
             timing["constrained_dynamics"] = t2 - t1
@@ -190,7 +191,8 @@ class WholeBodyControl:
                 dyn = dyn.WithExternalForce(estimate.tau_stops)
             dyn = dyn.WithExternalForce(estimate.tau_hand)
         tick = TickData(m, m.context, t, v, rows.kinematics,
-                        np.zeros(3) if hand_force is None else hand_force)
+                        np.zeros(3) if hand_force is None else hand_force,
+                        *((A, b) if self.backend == "compiled" else (None, None)))
         result = self._Hierarchy(tick, dyn, skill, memory, None)
         if self.joint_limit_level.enabled or self.contact_force_level.enabled or \
                 self.torque_limit_level.enabled:

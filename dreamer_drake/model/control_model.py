@@ -40,6 +40,8 @@ class ControlModel:
         self.wheel_bodies = [self.plant.GetJointByName(n, self.model_instance).child_body()
                              for n in WHEEL_JOINTS]
         self.wheel_radius = np.array([facts[n].radius for n in WHEEL_JOINTS])
+        # The robot's mass (kg; the plant's only massive instance).
+        self.total_mass = self.plant.CalcTotalMass(self.context, [self.model_instance])
 
     @property
     def nq(self) -> int:

@@ -63,10 +63,13 @@ class ComTask(Task):
         plant, ctx, W = tick.model.plant, tick.context, tick.model.world_frame
         instances = [tick.model.model_instance]
         p = plant.CalcCenterOfMassPositionInWorld(ctx, instances)[:2]
-        J = plant.CalcJacobianCenterOfMassTranslationalVelocity(
-            ctx, instances, JacobianWrtVariable.kV, W, W)[:2]
-        bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(
-            ctx, instances, JacobianWrtVariable.kV, W, W)[:2]
+        if tick.mass_matrix is not None and tick.bias_term is not None:
+            J, bias = com_rows_from_momentum(tick.model, tick.mass_matrix, tick.bias_term)
+        else:
+            J = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+                ctx, instances, JacobianWrtVariable.kV, W, W)[:2]
+            bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+                ctx, instances, JacobianWrtVariable.kV, W, W)[:2]
         if self.relative:
             wheels = [tick.contacts.wheel(i) for i in range(3)]
             p = p - support_centroid(tick.contacts)[:2]
@@ -118,6 +121,17 @@ class ComTask(Task):
         g = goal.position(tick.t) + self.SlopeOffset(tick)
         e = self.Error(kin.x, g + self.ForceOffset(tick, g))
         return self.Feedback(e, goal.velocity(tick.t) - kin.xd, goal.acceleration(tick.t)), e
+
+
+def com_rows_from_momentum(model, mass_matrix, bias_term):
+    """(J_com, J̇_com v), horizontal rows, from the tick's M(q) and C(q, v) v: the floating
+    base's translational velocity is v_WB in world, so its rows of the generalized
+    momentum M v are the robot's linear momentum m v_com, and its entries of C v are the
+    net force that gives v̇ = 0, m (J̇_com v). Exact for a robot that is the plant's only
+    massive instance (the control model), and two Drake calls (~40 us) cheaper."""
+    rows = model.indices.base_v[3:5]
+    m = model.total_mass
+    return mass_matrix[rows] / m, bias_term[rows] / m
 
 
 def contact_plane_normal(contacts) -> np.ndarray:

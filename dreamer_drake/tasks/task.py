@@ -39,6 +39,10 @@ class TickData:
     contacts: object  # ContactKinematics of the wheels at this state
     # The estimated external force at the hand (world, N; zero without the observer).
     hand_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    # The tick's mass matrix M(q) and bias term C(q, v) v, where the controller has
+    # them already (tasks may read momentum-based quantities off them; None: not given).
+    mass_matrix: np.ndarray | None = None
+    bias_term: np.ndarray | None = None
 
 
 class Task(abc.ABC):
