@@ -25,6 +25,7 @@ nanobind_add_module(_core NB_STATIC
   cpp/estimator_odometry.cpp
   cpp/hierarchy.cpp
   cpp/linalg.cpp
+  cpp/tick_finish.cpp
   cpp/wheel_contact.cpp)
 target_include_directories(_core PRIVATE cpp)
 target_link_libraries(_core PRIVATE Eigen3::Eigen)

@@ -11,6 +11,7 @@
 
 #include "constrained_dynamics.h"
 #include "hierarchy.h"
+#include "tick_finish.h"
 #include "wheel_contact.h"
 
 namespace nb = nanobind;
@@ -179,6 +180,75 @@ nb::tuple ContactRowsOf(const MatRef& X0, const MatRef& X1, const MatRef& X2,
                         ToNumpy(std::move(r.normal_Jdot_v)));
 }
 
+dreamer::TickFinishConfig MakeFinishConfig(
+    const Vec& limits, std::vector<int> wheel_v, std::vector<int> wheel_motor,
+    double slip_deadband, bool guard_enabled, double margin, double omega,
+    double velocity_fraction, double velocity_gain, std::vector<int> guard_motor,
+    std::vector<int> guard_q, std::vector<int> guard_v, const Vec& lower, const Vec& upper,
+    const Vec& velocity_limit) {
+  if (wheel_v.size() != 3 || wheel_motor.size() != 3)
+    throw nb::value_error("tick finish: three wheels expected");
+  const size_t n = guard_motor.size();
+  if (guard_q.size() != n || guard_v.size() != n || static_cast<size_t>(lower.size()) != n ||
+      static_cast<size_t>(upper.size()) != n || static_cast<size_t>(velocity_limit.size()) != n)
+    throw nb::value_error("tick finish: the guarded joints' arrays differ in length");
+  dreamer::TickFinishConfig c;
+  c.limits = limits;
+  c.wheel_v = std::move(wheel_v);
+  c.wheel_motor = std::move(wheel_motor);
+  c.slip_deadband = slip_deadband;
+  c.guard.enabled = guard_enabled;
+  c.guard.margin = margin;
+  c.guard.omega = omega;
+  c.guard.velocity_fraction = velocity_fraction;
+  c.guard.velocity_gain = velocity_gain;
+  c.guard.motor = std::move(guard_motor);
+  c.guard.q = std::move(guard_q);
+  c.guard.v = std::move(guard_v);
+  c.guard.lower = lower;
+  c.guard.upper = upper;
+  c.guard.velocity_limit = velocity_limit;
+  return c;
+}
+
+nb::tuple Finish(const dreamer::TickFinishConfig& config, const VecRef& q, const VecRef& v,
+                 const MatRef& A, const MatRef& J_c, std::vector<int> rolling_row,
+                 std::vector<int> normal_row, const MatRef& L, const VecRef& l0,
+                 const std::vector<Vec>& level_torques, std::optional<Vec> saturation_torque,
+                 const Vec& tau_hierarchy, double slip_damping, double wheel_damping,
+                 bool apply_limits, bool base_enabled, bool upper_body_enabled) {
+  const Eigen::Index nu = config.limits.size();
+  if (rolling_row.size() != 3 || normal_row.size() != 3 || tau_hierarchy.size() != nu ||
+      A.rows() != v.size() || J_c.cols() != v.size() || L.cols() != nu ||
+      L.rows() != l0.size() || L.rows() != J_c.rows())
+    throw nb::value_error("tick finish: argument sizes do not agree");
+  for (const auto& t : level_torques)
+    if (t.size() != nu) throw nb::value_error("tick finish: a level torque has the wrong size");
+  for (int r : rolling_row) if (r >= J_c.rows()) throw nb::value_error("bad rolling row");
+  for (int r : normal_row) if (r >= J_c.rows()) throw nb::value_error("bad normal row");
+  dreamer::TickFinishInput in;
+  in.q = &q;
+  in.v = &v;
+  in.A = &A;
+  in.J_c = &J_c;
+  in.rolling_row = std::move(rolling_row);
+  in.normal_row = std::move(normal_row);
+  in.L = &L;
+  in.l0 = &l0;
+  in.level_torques = &level_torques;
+  in.saturation_torque = saturation_torque ? &*saturation_torque : nullptr;
+  in.tau_hierarchy = &tau_hierarchy;
+  in.slip_damping = slip_damping;
+  in.wheel_damping = wheel_damping;
+  in.apply_limits = apply_limits;
+  in.base_enabled = base_enabled;
+  in.upper_body_enabled = upper_body_enabled;
+  dreamer::TickFinishOutput o = dreamer::FinishTick(config, in);
+  return nb::make_tuple(ToNumpy(std::move(o.tau)), ToNumpy(std::move(o.alphas)), o.clipped,
+                        o.saturated, o.guarded, ToNumpy(std::move(o.slip)),
+                        ToNumpy(std::move(o.loads)));
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -237,6 +307,17 @@ NB_MODULE(_core, m) {
         "wire_row"_a, "active"_a,
         "(J_c, Jdot_c_v, geometry (3 x 15: C a n c u), J_centres (9 x nv), J_contacts, "
         "bias_centres (3 x 3), rolling_Jdot_v, normal_Jdot_v) of the paper's 7 rows.");
+  nb::class_<dreamer::TickFinishConfig>(m, "TickFinishConfig");
+  m.def("tick_finish_config", &MakeFinishConfig, "limits"_a, "wheel_v"_a, "wheel_motor"_a,
+        "slip_deadband"_a, "guard_enabled"_a, "margin"_a, "omega"_a, "velocity_fraction"_a,
+        "velocity_gain"_a, "guard_motor"_a, "guard_q"_a, "guard_v"_a, "lower"_a, "upper"_a,
+        "velocity_limit"_a);
+  m.def("finish_tick", &Finish, "config"_a, "q"_a, "v"_a, "A"_a, "J_c"_a, "rolling_row"_a,
+        "normal_row"_a, "L"_a, "l0"_a, "level_torques"_a, "saturation_torque"_a.none(),
+        "tau_hierarchy"_a, "slip_damping"_a, "wheel_damping"_a, "apply_limits"_a,
+        "base_enabled"_a, "upper_body_enabled"_a,
+        "(tau, alphas, clipped, saturated, guarded motors, slip, loads): the guard, the "
+        "traction control, the limiter, the motor switches, the clip, the wheel loads.");
   m.def("limit_by_priority", &Limit, "level_torques"_a, "limits"_a,
         "(tau, alphas, clipped): controller/torque_limits.py's limiter.");
 }

@@ -307,3 +307,11 @@ def test_com_rows_from_momentum(model):
             ctx, [model.model_instance], kV, W, W)[:2]
         _close(J, J_drake, "J_com")
         assert np.max(np.abs(bias - bias_drake)) <= 1e-12 * max(1.0, np.max(np.abs(bias_drake)))
+
+
+@pytest.mark.parametrize("base, upper, slip", [(False, True, 0.5), (True, False, 0.5),
+                                               (False, False, 0.0), (True, True, 0.0)])
+def test_motor_switches_and_traction(model, base, upper, slip):
+    skill = paper_skill()
+    skill.base_enabled, skill.upper_body_enabled = base, upper
+    _compare(model, skill, _random_states(model, N_STATES // 8, 12), slip_damping=slip)

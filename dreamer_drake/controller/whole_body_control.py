@@ -46,7 +46,7 @@ from dreamer_drake.controller.posture_law import (
 from dreamer_drake.controller.torque_limit_level import (
     TorqueLimitLevel, TorqueLimitLevelConfig)
 from dreamer_drake.controller.torque_limits import limit_by_priority
-from dreamer_drake.controller.traction_control import TractionControl
+from dreamer_drake.controller.traction_control import SLIP_DEADBAND, TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
 from dreamer_drake.controller.compiled_hierarchy import compiled_hierarchy
 from dreamer_drake.dynamics.constrained_dynamics import BACKENDS, pinv_psd
@@ -203,6 +203,11 @@ class WholeBodyControl:
             t2 = time.perf_counter()
         if hand_force is not None:
             result.status.hand_force = tuple(float(f) for f in hand_force)
+        if self.backend == "compiled":
+            self._FinishCompiled(q, v, dyn, rows, skill, result)
+            if timing is not None:
+                timing["torque_limits"] = time.perf_counter() - t2
+            return result
         tau = result.tau
         # The joint-limit guard and the traction control on top, first in priority for
         # the torque limiter.
@@ -242,6 +247,46 @@ class WholeBodyControl:
         if timing is not None:
             timing["torque_limits"] = time.perf_counter() - t2
         return result
+
+    def _FinishConfig(self):
+        """The compiled core's copy of the guard's and the traction control's settings
+        (made again when one of them changes)."""
+        g, tr, c = self.joint_limit_guard, self.traction, self.joint_limit_guard.config
+        key = (c.enabled, c.margin, c.omega, c.velocity_fraction, c.velocity_gain)
+        if getattr(self, "_finish_key", None) != key:
+            self._finish_config = _core.tick_finish_config(
+                self.limits, list(map(int, tr._wheel_v)), list(map(int, tr._motor)),
+                SLIP_DEADBAND, *key, list(map(int, g._u)), list(map(int, g._q)),
+                list(map(int, g._v)), g._lower, g._upper, g._vmax)
+            self._finish_key = key
+        return self._finish_config
+
+    def _FinishCompiled(self, q, v, dyn, rows, skill, result):
+        """The steps after the hierarchy on the compiled core (cpp/tick_finish.cpp): the
+        same as the reference's, in one call."""
+        index = {name: k for k, name in enumerate(rows.names)}
+        L, l0 = dyn.constraint_force_map
+        tau, alphas, clipped, saturated, guarded, slip, loads = _core.finish_tick(
+            self._FinishConfig(), q, v, dyn.A, rows.J,
+            [index.get(f"{w}_rolling", -1) for w in WHEEL_JOINTS],
+            [index.get(f"{w}_normal", -1) for w in WHEEL_JOINTS], L, l0,
+            result.level_torques, result.saturation_torque, result.tau, self.slip_damping,
+            self.wheel_damping, self.apply_torque_limits, skill.base_enabled,
+            skill.upper_body_enabled)
+        status = result.status
+        status.wheel_slip = tuple(slip.tolist())
+        if guarded:
+            status.joint_limit_guard = tuple(
+                ACTUATED_JOINTS[k] for k in guarded if ACTUATED_JOINTS[k] not in WHEEL_JOINTS)
+        if self.apply_torque_limits:
+            for st, alpha in zip(status.levels, alphas.tolist()):
+                st.torque_scale = alpha
+                if alpha < 1.0:
+                    st.feasible = False
+            status.saturated = saturated
+            status.clipped = clipped
+        status.wheel_loads = tuple(loads.tolist())
+        result.tau = tau
 
     def _Hierarchy(self, tick, dyn, skill, memory, saturated, kinematics=None,
                    held_motors=None) -> ControlResult:
