@@ -250,30 +250,111 @@ def plant_realtime_factor(roller_count: int, sim_seconds: float = 1.0) -> float:
     return sim_seconds / (time.perf_counter() - t0)
 
 
-def scenario_realtime_factors(seconds: float = 2.0) -> dict:
-    """Real-time factor of every scenario of diagrams/, first `seconds` of simulated
-    time, Meshcat off and on (a Meshcat server in this process, no browser)."""
+def plant_replay_wall(scenario, times, torques, sim_seconds: float) -> float:
+    """Wall time (s) of the scenario's simulated robot alone, from its initial pose,
+    driven open loop by a closed-loop run's logged motor torques (times (N,), torques
+    (12, N); a zero-order hold at the log period): the plant's share of that run,
+    estimated."""
+    import math
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+    from dreamer_drake.scenario.run import make_robot
+    builder = DiagramBuilder()
+    robot = builder.AddSystem(make_robot(scenario))
+    if len(times) >= 2:
+        source = builder.AddSystem(TrajectorySource(
+            PiecewisePolynomial.ZeroOrderHold(np.asarray(times), np.asarray(torques))))
+        builder.Connect(source.get_output_port(), robot.GetInputPort("motor_torques"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    robot_ctx = robot.GetMyMutableContextFromRoot(context)
+    if len(times) < 2:
+        robot.GetInputPort("motor_torques").FixValue(robot_ctx, np.zeros(12))
+    pose = scenario.initial_pose
+    robot.SetStanding(robot_ctx, x=pose.x, y=pose.y, yaw=math.radians(pose.yaw_deg),
+                      joints={k: math.radians(v) for k, v in pose.joints_deg.items()})
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(sim_seconds)
+    return time.perf_counter() - t0
+
+
+def scenario_figures(seconds: float = 2.0, meshcat: bool = True, names=None) -> dict:
+    """Per scenario of diagrams/ (or those in `names`), over its first `seconds` of
+    simulated time: the real-time factor with Meshcat off (and on, a Meshcat server in
+    this process, no browser), and the share of wall time per system from a second,
+    profiled run (scenario/loop_profile.py; the plant's share from the plant alone
+    replaying that run's torques, plant_replay_wall)."""
     from pathlib import Path
-    from pydrake.geometry import Meshcat
+    from dreamer_drake.scenario.loop_profile import LoopProfile
     from dreamer_drake.scenario.run import run
     from dreamer_drake.scenario.scenario import load_scenario
     out = {}
-    meshcat = Meshcat()
+    mc = None
+    if meshcat:
+        from pydrake.geometry import Meshcat
+        mc = Meshcat()
     for path in sorted((Path(__file__).resolve().parents[1] / "diagrams").glob("*.yaml")):
+        if names and path.stem not in names:
+            continue
         scenario = load_scenario(path)
-        row = {}
-        for label, mc in (("meshcat_off", None), ("meshcat_on", meshcat)):
-            r = run(scenario=scenario, meshcat=mc, duration=min(seconds, scenario.duration),
-                    progress=False)
-            row[label] = r.metrics["realtime_factor"]
-            if mc is not None:
-                mc.Delete()
+        T = min(seconds, scenario.duration)
+        row = {"sim_seconds": T}
+        r = run(scenario=scenario, duration=T, progress=False)
+        row["realtime_factor"] = r.metrics["realtime_factor"]
+        with LoopProfile() as profile:
+            rp = run(scenario=scenario, duration=T, progress=False)
+        wall = rp.metrics["wall_time_s"]
+        plant_wall = plant_replay_wall(scenario, rp.times, rp.torques, T)
+        row["profiled_realtime_factor"] = rp.metrics["realtime_factor"]
+        row["plant_alone_realtime_factor"] = T / plant_wall if plant_wall > 0 else None
+        row["shares"] = profile.shares(wall, plant_wall)
+        row["calls_per_tick"] = {c: n * 1e-3 / T for c, n in profile.calls.items()}
+        if mc is not None:
+            row["realtime_factor_meshcat"] = run(scenario=scenario, meshcat=mc, duration=T,
+                                                 progress=False).metrics["realtime_factor"]
+            mc.Delete()
         out[path.stem] = row
     return out
 
 
-def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
-                  scenarios: bool = False) -> dict:
+def run_scenario_benchmark(seconds: float = 2.0, json_path=None, meshcat: bool = True,
+                           names=None) -> dict:
+    """`dreamer-drake benchmark --scenarios`: scenario_figures, printed as a table and
+    written as JSON to json_path ("-": standard output, instead of the table)."""
+    import sys
+    result = {"machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
+                         f"Python {platform.python_version()}",
+              "drake_version": _drake_version(),
+              "scenarios": scenario_figures(seconds, meshcat=meshcat, names=names)}
+    if json_path == "-":
+        json.dump(result, sys.stdout, indent=2)
+        print()
+        return result
+    _print_scenarios(result)
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(result, f, indent=2)
+    return result
+
+
+def _print_scenarios(r):
+    from dreamer_drake.scenario.loop_profile import CATEGORIES
+    print(f"machine: {r['machine']}, drake {r['drake_version']}")
+    cols = list(CATEGORIES) + ["deepcopy"]
+    print(f"{'scenario':28s} {'x real':>6s} {'Meshcat':>7s}  " +
+          " ".join(f"{c[:8]:>8s}" for c in cols) + "   (share of wall time, %)")
+    for name, row in r["scenarios"].items():
+        mc = row.get("realtime_factor_meshcat")
+        print(f"{name:28s} {row['realtime_factor']:6.2f} "
+              f"{'' if mc is None else f'{mc:7.2f}':>7s}  " +
+              " ".join(f"{100 * row['shares'].get(c, 0.0):8.1f}" for c in cols))
+
+
+def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dict:
     ticks = 300 if quick else ticks
     model = ControlModel()
     control = WholeBodyControl(model)
@@ -330,8 +411,6 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False,
         result.update(odometry_figures())
     except ImportError as e:  # the estimator package is part of the install
         result["estimator_error"] = str(e)
-    if scenarios:
-        result["scenario_realtime_factor"] = scenario_realtime_factors(0.5 if quick else 2.0)
     _print(result)
     if json_path:
         with open(json_path, "w") as f:
@@ -393,9 +472,6 @@ def _print(r):
               f"{ho['median_us_on_at_stops']:.0f} us (p99 {ho['p99_us_on_at_stops']:.0f})")
     for n, rtf in r["plant_realtime_factor_by_roller_count"].items():
         print(f"simulated plant, {n} rollers per wheel, zero torques: real-time x{rtf:.2f}")
-    for name, row in r.get("scenario_realtime_factor", {}).items():
-        print(f"scenario {name:28s} real-time x{row['meshcat_off']:.2f} (Meshcat off), "
-              f"x{row['meshcat_on']:.2f} (on)")
     for key in ("estimator_tick_median_us", "estimator_tick_p99_us",
                 "estimator_reference_tick_median_us", "estimator_speedup_vs_reference",
                 "estimator_with_map_tick_median_us", "estimator_with_map_tick_p99_us",

@@ -51,6 +51,10 @@ class SafetyConfig:
 
 @dataclass
 class FsmState:
+    """The state machine's state. A value held in a context is never modified (SkillFSM
+    replaces it with a new one when something changes), so Drake's copies of the
+    context's state share it (__deepcopy__ returns the same object); a caller that
+    reads one (the fsm_state output) must not modify it either."""
     requested: str = "hold"
     upper_body_enabled: bool = False
     base_enabled: bool = False
@@ -60,6 +64,9 @@ class FsmState:
     invalid_ticks: int = 0
     infeasible_ticks: dict = field(default_factory=dict)
     transitions: list = field(default_factory=list)  # (time, from, to, reason)
+
+    def __deepcopy__(self, memo):
+        return self
 
     def active(self, safety: SafetyConfig) -> str:
         if self.latched_safe:
@@ -95,21 +102,35 @@ class SkillFSM(LeafSystem):
 
     # ------------------------------------------------------------------------------
     def _Update(self, context, state):
-        s = replace(context.get_abstract_state(self._state).get_value())
-        s.transitions = list(s.transitions)
-        s.infeasible_ticks = dict(s.infeasible_ticks)
-        before = s.active(self.safety)
-        t = context.get_time()
-        events = self._events.Eval(context) if self._events.HasValue(context) else []
-        for e in events[s.events_seen:]:
-            self._Apply(s, e)
-        s.events_seen = len(events)
+        # Copy on write: a tick where nothing changes (the common one) leaves the state
+        # as it is, without allocating.
+        cur = context.get_abstract_state(self._state).get_value()
+        s = cur
+        events = self._events.Eval(context) if self._events.HasValue(context) else ()
+        if len(events) > cur.events_seen:
+            s = self._Own(s, cur)
+            for e in events[cur.events_seen:]:
+                self._Apply(s, e)
+            s.events_seen = len(events)
+        elif len(events) < cur.events_seen:
+            s = self._Own(s, cur)
+            s.events_seen = len(events)
         if self._status.HasValue(context):
-            self._Watch(s, self._status.Eval(context), self._x.Eval(context))
-        after = s.active(self.safety)
+            s = self._Watch(s, cur, self._status.Eval(context), self._x.Eval(context))
+        if s is cur:
+            return
+        before, after = cur.active(self.safety), s.active(self.safety)
         if after != before:
-            s.transitions.append((t, before, after, s.reason))
+            s.transitions.append((context.get_time(), before, after, s.reason))
         state.get_mutable_abstract_state(self._state).set_value(s)
+
+    @staticmethod
+    def _Own(s: FsmState, cur: FsmState) -> FsmState:
+        """s, or a copy of it (its lists too) if it is the context's value."""
+        if s is not cur:
+            return s
+        return replace(cur, transitions=list(cur.transitions),
+                       infeasible_ticks=dict(cur.infeasible_ticks))
 
     def _Apply(self, s: FsmState, e):
         kind = e.kind
@@ -137,36 +158,46 @@ class SkillFSM(LeafSystem):
             s.infeasible_ticks = {}
         s.reason = kind if kind != "start_skill" else f"start_skill {e.skill}"
 
-    def _Watch(self, s: FsmState, status, x):
+    def _Watch(self, s: FsmState, cur: FsmState, status, x) -> FsmState:
+        """s after this tick's safety checks (a copy of it if something changes and s
+        is the context's value `cur`)."""
         if s.latched_safe:
-            return
+            return s
         cfg = self.safety
-        s.invalid_ticks = 0 if status.valid else s.invalid_ticks + 1
+        invalid = 0 if status.valid else s.invalid_ticks + 1
+        if invalid != s.invalid_ticks:
+            s = self._Own(s, cur)
+            s.invalid_ticks = invalid
         if s.invalid_ticks >= cfg.max_invalid_ticks:
-            self._Trip(s, f"controller input invalid for {s.invalid_ticks} ticks: {status.fault}")
-            return
+            return self._Trip(self._Own(s, cur), f"controller input invalid for "
+                              f"{s.invalid_ticks} ticks: {status.fault}")
         quat = np.asarray(x[:4])
         if np.all(np.isfinite(quat)) and np.linalg.norm(quat) > 0.5:
             w, qx, qy, qz = quat / np.linalg.norm(quat)
             cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # z axis of the base, world z part
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
             if tilt > cfg.max_tilt_deg:
-                self._Trip(s, f"base tilt {tilt:.1f} deg over {cfg.max_tilt_deg} deg")
-                return
+                return self._Trip(self._Own(s, cur),
+                                  f"base tilt {tilt:.1f} deg over {cfg.max_tilt_deg} deg")
         for level in status.levels:
             if level.name == cfg.com_task and level.error_norm > cfg.max_com_error:
-                self._Trip(s, f"CoM error {level.error_norm:.3f} m over {cfg.max_com_error} m")
-                return
+                return self._Trip(self._Own(s, cur), f"CoM error {level.error_norm:.3f} m "
+                                  f"over {cfg.max_com_error} m")
             if level.name in cfg.infeasible_levels:
                 n = 0 if level.feasible else s.infeasible_ticks.get(level.name, 0) + 1
-                s.infeasible_ticks[level.name] = n
+                if s.infeasible_ticks.get(level.name) != n:
+                    s = self._Own(s, cur)
+                    s.infeasible_ticks[level.name] = n
                 if n >= cfg.infeasible_ticks:
-                    self._Trip(s, f"level {level.name} infeasible for {n} ticks")
-                    return
+                    return self._Trip(self._Own(s, cur),
+                                      f"level {level.name} infeasible for {n} ticks")
+        return s
 
-    def _Trip(self, s: FsmState, reason: str):
+    @staticmethod
+    def _Trip(s: FsmState, reason: str) -> FsmState:
         s.latched_safe = True
         s.reason = reason
+        return s
 
     def _CalcSkill(self, context, output):
         s = context.get_abstract_state(self._state).get_value()
