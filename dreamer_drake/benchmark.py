@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
+from dreamer_drake.dynamics.constrained_dynamics import BACKENDS
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.inequality_qp import InequalityQpConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
@@ -354,13 +355,106 @@ def _print_scenarios(r):
               " ".join(f"{100 * row['shares'].get(c, 0.0):8.1f}" for c in cols))
 
 
+def _time_backends(model, skill, states, ticks, **options):
+    """Tick times (us) of the compiled and the reference backend on the same states,
+    alternating tick by tick so that both see the same machine load."""
+    controls = {b: WholeBodyControl(model, backend=b, **options) for b in BACKENDS}
+    memories = {b: ControllerMemory() for b in BACKENDS}
+    times = {b: [] for b in BACKENDS}
+    for k in range(ticks):
+        q, v = states[k % len(states)]
+        for b in BACKENDS:
+            t0 = time.perf_counter()
+            controls[b].Compute(q, v, FLAT, skill, 1e-3 * k, memories[b])
+            times[b].append(time.perf_counter() - t0)
+    return {b: np.array(x[ticks // 10:]) * 1e6 for b, x in times.items()}
+
+
+def _both(model, skill, states, ticks, **options) -> dict:
+    us = _time_backends(model, skill, states, ticks, **options)
+    c, r = us["compiled"], us["reference"]
+    return {"median_us": float(np.median(c)), "p99_us": float(np.percentile(c, 99)),
+            "reference_median_us": float(np.median(r)),
+            "reference_p99_us": float(np.percentile(r, 99)),
+            "speedup": float(np.median(r) / np.median(c))}
+
+
+class _TimedPlant:
+    """A MultibodyPlant stand-in that times every call made through it (the pydrake
+    calls of a tick); attribute reads pass through."""
+
+    def __init__(self, plant):
+        self._plant, self.seconds = plant, 0.0
+
+    def __getattr__(self, name):
+        attr = getattr(self._plant, name)
+        if not callable(attr):
+            return attr
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return attr(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+        return timed
+
+
+def _pydrake_share(model, skill, states, ticks) -> float:
+    """The fraction of the compiled tick spent inside pydrake calls (the plant's
+    kinematics and dynamics): the floor a compiled core leaves. The timing wrapper's own
+    cost counts in the tick, so the share is a slight underestimate."""
+    control = WholeBodyControl(model)
+    memory = ControllerMemory()
+    plant = model.plant
+    timed = _TimedPlant(plant)
+    model.plant = timed
+    try:
+        total = 0.0
+        for k in range(ticks):
+            q, v = states[k % len(states)]
+            t0 = time.perf_counter()
+            control.Compute(q, v, FLAT, skill, 1e-3 * k, memory)
+            total += time.perf_counter() - t0
+    finally:
+        model.plant = plant
+    return timed.seconds / total
+
+
+def slope_16deg_controller_options() -> dict:
+    """The controller options of diagrams/slope_16deg.yaml (inequality QP, hand force
+    observer), as WholeBodyControl keyword arguments."""
+    from dreamer_drake.scenario.scenario import load_scenario
+    from pathlib import Path
+    scenario = load_scenario(Path(__file__).resolve().parents[1] / "diagrams" / "slope_16deg.yaml")
+    return dict(inequality_qp=scenario.inequality_qp,
+                hand_force_observer=scenario.hand_force_observer)
+
+
+def _qp_states(model, n, options):
+    """n states with the joints anywhere in their range on which the inequality QP
+    runs (its stages are solved: the hierarchy's torque breaks a bound)."""
+    probe = WholeBodyControl(model, backend="reference", **options)
+    out = []
+    for q, v in _states_in_range(model, 8 * n, seed=5):
+        if probe.Compute(q, v, FLAT, paper_skill(), 0.0).status.qp_stages > 0:
+            out.append((q, v))
+            if len(out) == n:
+                break
+    return out
+
+
 def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dict:
     ticks = 300 if quick else ticks
     model = ControlModel()
     control = WholeBodyControl(model)
     states = _states(model, 50)
     us, breakdown = _time_ticks(control, paper_skill(), states, ticks)
-    levels = np.array([b["levels"] for b in breakdown]) * 1e6
+    paper = _both(model, paper_skill(), states, ticks)
+    few = max(200, ticks // 4)
+    options = slope_16deg_controller_options()
+    qp = _both(model, paper_skill(), _qp_states(model, 20 if quick else 50, options), few,
+               **options)
     result = {
         "machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
                    f"Python {platform.python_version()}",
@@ -368,25 +462,25 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
         "ticks": len(us),
         "controller_tick_median_us": float(np.median(us)),
         "controller_tick_p99_us": float(np.percentile(us, 99)),
+        "controller_tick_reference_median_us": paper["reference_median_us"],
+        "controller_tick_reference_p99_us": paper["reference_p99_us"],
+        "speedup_vs_reference": paper["speedup"],
+        "controller_tick_qp_median_us": qp["median_us"],
+        "controller_tick_qp_p99_us": qp["p99_us"],
+        "controller_tick_qp_reference_median_us": qp["reference_median_us"],
+        "speedup_vs_reference_qp": qp["speedup"],
+        "pydrake_share": _pydrake_share(model, paper_skill(), states, few),
         "breakdown_median_us": {
-            "model_and_constraints": float(np.median([b["model_and_constraints"] for b in breakdown]) * 1e6),
-            "constrained_dynamics": float(np.median([b["constrained_dynamics"] for b in breakdown]) * 1e6),
-            **{f"level_{k}_{name}": float(np.median(levels[:, k]))
-               for k, name in enumerate(["com", "hand_base", "posture"])},
-            "torque_limits": float(np.median([b["torque_limits"] for b in breakdown]) * 1e6),
-        },
-        "scaling_levels": {},
+            key: float(np.median([b[key] for b in breakdown]) * 1e6)
+            for key in ("model_and_constraints", "constrained_dynamics", "hierarchy",
+                        "torque_limits")},
+        "scaling_levels": {str(n): _both(model, skill_with_levels(n), states, few)
+                           for n in range(1, 7)},
     }
-    for n in range(1, 7):
-        us_n, _ = _time_ticks(control, skill_with_levels(n), states, max(200, ticks // 4))
-        result["scaling_levels"][str(n)] = {"median_us": float(np.median(us_n)),
-                                            "p99_us": float(np.percentile(us_n, 99))}
     model26 = ControlModel(urdf_text=two_arm_urdf_text())
-    control26 = WholeBodyControl(model26)
-    us26, _ = _time_ticks(control26, paper_skill(), _states(model26, 50), max(200, ticks // 4))
-    result["scaling_dofs"] = {"19": {"median_us": result["controller_tick_median_us"]},
-                              str(model26.nv): {"median_us": float(np.median(us26)),
-                                                "p99_us": float(np.percentile(us26, 99))}}
+    result["scaling_dofs"] = {"19": {k: paper[k] for k in ("median_us", "reference_median_us")},
+                              str(model26.nv): _both(model26, paper_skill(),
+                                                     _states(model26, 50), few)}
     result["joint_limit_level"] = _joint_limit_level_figures(model, max(200, ticks // 4))
     result["contact_force_level"] = _contact_force_level_figures(model, max(200, ticks // 4))
     result["inequality_qp"] = _inequality_qp_figures(model, max(200, ticks // 4))
@@ -432,11 +526,21 @@ def _print(r):
           f"median {r['controller_tick_median_us']:.0f} us, p99 {r['controller_tick_p99_us']:.0f} us")
     for k, val in r["breakdown_median_us"].items():
         print(f"  {k:28s} {val:8.1f} us")
-    print("levels  median_us  p99_us")
+    print(f"  reference backend: median {r['controller_tick_reference_median_us']:.0f} us; "
+          f"speed-up x{r['speedup_vs_reference']:.1f}; in pydrake calls: "
+          f"{100 * r['pydrake_share']:.0f} % of the compiled tick")
+    print(f"controller tick, slope_16deg options (inequality QP, hand force observer), "
+          f"states where the QP runs: median {r['controller_tick_qp_median_us']:.0f} us, "
+          f"p99 {r['controller_tick_qp_p99_us']:.0f} us; reference "
+          f"{r['controller_tick_qp_reference_median_us']:.0f} us; speed-up "
+          f"x{r['speedup_vs_reference_qp']:.1f}")
+    print("levels  compiled median/p99 us  reference median us  speed-up")
     for n, row in r["scaling_levels"].items():
-        print(f"  {n:5s} {row['median_us']:9.0f} {row['p99_us']:7.0f}")
+        print(f"  {n:5s} {row['median_us']:9.0f} {row['p99_us']:7.0f} "
+              f"{row['reference_median_us']:14.0f} {row['reference_median_us'] / row['median_us']:9.1f}")
     for n, row in r["scaling_dofs"].items():
-        print(f"  {n} DoF: median {row['median_us']:.0f} us")
+        print(f"  {n} DoF: median {row['median_us']:.0f} us "
+              f"(reference {row['reference_median_us']:.0f} us)")
     jl = r.get("joint_limit_level")
     if jl:
         print(f"joint-limit level (paper skill, joints anywhere in range, "

@@ -194,6 +194,8 @@ class WholeBodyControl:
                         np.zeros(3) if hand_force is None else hand_force,
                         *((A, b) if self.backend == "compiled" else (None, None)))
         result = self._Hierarchy(tick, dyn, skill, memory, None)
+        if timing is not None:
+            timing["hierarchy"] = time.perf_counter() - t2
         if self.joint_limit_level.enabled or self.contact_force_level.enabled or \
                 self.torque_limit_level.enabled:
             result = self._ActiveSet(q, v, tick, dyn, rows, skill, memory, result)
