@@ -1,7 +1,7 @@
 """`dreamer-drake benchmark [--json [PATH]] [--ticks N] [--scenarios [--seconds S]
 [--only NAME ...] [--no-meshcat]] [--experiments DIR [--jobs N]]`."""
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError
 
 
 def add_arguments(parser):

@@ -10,6 +10,8 @@ import argparse
 import importlib
 import sys
 
+from dreamer_drake.errors import UsageError
+
 # name -> (module, one-line help)
 SUBCOMMANDS = {
     "view": ("dreamer_drake.view", "show the robot standing on a terrain in Meshcat"),
@@ -27,16 +29,6 @@ SUBCOMMANDS = {
 }
 
 PROG = "dreamer-drake"
-
-
-class UsageError(Exception):
-    """A bad command-line option value; the message names the option and its allowed
-    range. Reported on one line with exit code 2 (argparse's code for usage errors).
-    `see`: where the user reads about it (default: the subcommand's --help)."""
-
-    def __init__(self, message: str, see: str | None = None):
-        super().__init__(message)
-        self.see = see
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,7 +88,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    # Run through the package's module so that UsageError is the one the subcommand
-    # modules import (python -m would otherwise make this file a second module).
-    from dreamer_drake.cli import main as _main
-    sys.exit(_main())
+    sys.exit(main())

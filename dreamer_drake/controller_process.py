@@ -40,7 +40,7 @@ import math
 import sys
 import time
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError
 
 
 def add_arguments(parser):
@@ -113,7 +113,7 @@ def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False, clock_rate
     from pydrake.systems.framework import DiagramBuilder
 
     from dreamer_drake.hardware.hardware_interface import HardwareInterface
-    from dreamer_drake.hardware.loopback import make_controller, terrain_map_for
+    from dreamer_drake.scenario.loopback import make_controller, terrain_map_for
     from dreamer_drake.model import ControlModel
     from dreamer_drake.scenario.run import make_skills
     from dreamer_drake.skills.operator_events import OperatorEventSource
@@ -267,7 +267,7 @@ def main(args) -> int:
     from pydrake.systems.analysis import Simulator
 
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.hardware.loopback import hardware_config_for
+    from dreamer_drake.scenario.loopback import hardware_config_for
     from dreamer_drake.hardware.realtime import (
         PacedLoop, StatusSchedule, WallSchedule, limit_blas_threads,
         quiet_garbage_collector,

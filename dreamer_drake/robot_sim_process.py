@@ -36,7 +36,7 @@ import math
 import sys
 import time
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError
 
 
 def add_arguments(parser):
@@ -105,7 +105,7 @@ def build(scenario, lcm, link_config, meshcat=None, session=None):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from dreamer_drake.hardware.loopback import make_robot
+    from dreamer_drake.scenario.loopback import make_robot
     from dreamer_drake.hardware.simulated_robot_lcm import SimulatedRobotLcm
     from dreamer_drake.model import ControlModel
     from dreamer_drake.scenario.disturbances import Disturbances
@@ -261,7 +261,7 @@ def main(args) -> int:
     from dreamer_drake.controller.skill import Skill
     from dreamer_drake.controller.whole_body_control import ControlStatus
     from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.hardware.loopback import set_standing
+    from dreamer_drake.scenario.loopback import set_standing
     from dreamer_drake.hardware.realtime import (
         LeadSchedule, PacedLoop, limit_blas_threads,
         quiet_garbage_collector, summary_us)

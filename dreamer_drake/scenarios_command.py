@@ -4,7 +4,7 @@ disturbances, duration, and where the robot, its hand and the terrain's features
 
 import math
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError, did_you_mean
 
 
 def add_arguments(parser):
@@ -91,8 +91,7 @@ def describe(scenario, name: str) -> str:
 
 
 def main(args) -> int:
-    from dreamer_drake.scenario.scenario import (DIAGRAMS, did_you_mean, load_scenario,
-                                                 scenario_names)
+    from dreamer_drake.scenario.scenario import DIAGRAMS, load_scenario, scenario_names
     from dreamer_drake.simulate import scenario_path
     if args.name is None:
         names = scenario_names()

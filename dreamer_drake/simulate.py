@@ -5,7 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dreamer_drake.cli import UsageError, number
+from dreamer_drake.cli import number
+from dreamer_drake.errors import UsageError, with_suggestion
 
 
 def add_arguments(parser):
@@ -76,7 +77,6 @@ def main(args) -> int:
         # when the diagram is built; check them here, before anything runs.
         make_skills(scenario)
     except (ValueError, KeyError) as e:
-        from dreamer_drake.scenario.scenario import with_suggestion
         raise field_error(f"{path}: {with_suggestion(str(e).strip(chr(34)))}") from None
     meshcat = None
     if not args.no_meshcat:

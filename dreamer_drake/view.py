@@ -12,7 +12,7 @@ import time
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.systems.framework import DiagramBuilder
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer, SimulatedPlantConfig
 from dreamer_drake.model.terrain import TERRAIN_KINDS, TerrainConfig
 

@@ -348,7 +348,7 @@ def test_config_loads_from_yaml():
 
 def test_in_the_controller_system(model):
     """The controller system builds its estimator with (model, config, initial_pose)."""
-    from dreamer_drake.controller.controller_system import ControllerSystem
+    from dreamer_drake.system.controller_system import ControllerSystem
     from dreamer_drake.controller.paper_skills import builtin_skills
     cs = ControllerSystem(model, builtin_skills(), state_source="estimator",
                           initial_pose=(0.1, 0.2, 0.3))

@@ -19,7 +19,7 @@ import numpy as np
 
 import pytest
 
-from dreamer_drake.hardware.loopback import run_loopback
+from dreamer_drake.scenario.loopback import run_loopback
 from dreamer_drake.scenario.metrics_probe import SIGNALS
 from dreamer_drake.scenario.run import run
 from dreamer_drake.scenario.scenario import load_scenario

@@ -1,9 +1,9 @@
 """Skills a user writes, and their documentation.
 
-docs/skills.md is current: it equals what `python -m dreamer_drake.skills.skill_docs`
+docs/skills.md is current: it equals what `python -m dreamer_drake.scenario.skill_docs`
 generates from the code (the built-in skills' levels and gains, the task types, where
 things start, every operator event and metric). Regenerate it with
-    python -m dreamer_drake.skills.skill_docs > docs/skills.md
+    python -m dreamer_drake.scenario.skill_docs > docs/skills.md
 
 `extends`: a skill made from a built-in one (or an earlier one of the same scenario)
 with what differs: parameters, goals, levels inserted, the posture law; the built-in
@@ -19,7 +19,7 @@ from dreamer_drake.controller.paper_skills import builtin_skills
 from dreamer_drake.scenario.metrics import METRIC_INFO
 from dreamer_drake.scenario.run import make_skills
 from dreamer_drake.scenario.scenario import Scenario
-from dreamer_drake.skills import skill_docs
+from dreamer_drake.scenario import skill_docs
 from dreamer_drake.skills.operator_events import EVENT_KINDS, EVENT_MEANINGS
 from dreamer_drake.skills.skill_config import SkillConfig, TaskConfig, make_skill
 
@@ -34,7 +34,7 @@ def test_skills_md_is_current():
             actual.splitlines(True), (expected + "\n").splitlines(True),
             "docs/skills.md", "skill_docs.render()", n=1))
         raise AssertionError("docs/skills.md is out of date; regenerate it with `python -m "
-                             f"dreamer_drake.skills.skill_docs > docs/skills.md`:\n{diff[:4000]}")
+                             f"dreamer_drake.scenario.skill_docs > docs/skills.md`:\n{diff[:4000]}")
 
 
 def test_skills_md_lists_every_skill_event_and_metric():

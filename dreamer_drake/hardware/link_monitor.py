@@ -30,7 +30,7 @@ import math
 import sys
 import time
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError
 
 STALE_S = 0.050
 _MODE_NAMES = {0: "off", 1: "damp", 2: "run"}

@@ -12,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
-from dreamer_drake.controller.controller_system import ControllerSystem
+from dreamer_drake.system.controller_system import ControllerSystem
 from dreamer_drake.controller.paper_skills import builtin_skills
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
@@ -141,7 +141,7 @@ def AddScenarioSystems(builder, scenario, robot, controller, model, skills, mesh
 
 
 def make_robot(scenario) -> SimulatedRobot:
-    """The scenario's simulated robot (build() and the LCM loop, hardware/loopback.py)."""
+    """The scenario's simulated robot (build() and the LCM loop, scenario/loopback.py)."""
     return SimulatedRobot(SimulatedPlantConfig(plant=scenario.plant, rollers=scenario.rollers,
                                                terrain=scenario.terrain,
                                                model_error=scenario.model_error),

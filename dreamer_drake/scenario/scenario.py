@@ -25,6 +25,7 @@ from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.controller.inequality_qp import InequalityQpConfig
 from dreamer_drake.controller.torque_limit_level import TorqueLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
+from dreamer_drake.errors import did_you_mean, with_suggestion
 from dreamer_drake.estimator.estimator import EstimatorConfig
 from dreamer_drake.robot.sensors import SensorConfig
 from dreamer_drake.scenario.disturbances import DisturbancesConfig
@@ -157,22 +158,6 @@ class Scenario:
 # MultibodyPlantConfig's enumerations (Drake checks them only when the plant is built).
 PLANT_CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 PLANT_SURFACE_REPRESENTATIONS = ("polygon", "triangle")
-
-
-def did_you_mean(value, choices) -> str:
-    """' (did you mean 'x'?)' for the closest of `choices` to `value`, else ''."""
-    close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
-
-
-def with_suggestion(message: str) -> str:
-    """An "'value' ... allowed [choices]" message with a did-you-mean appended (the enum
-    checks live in each config's Validate; this adds the suggestion to all of them)."""
-    m = re.search(r"'([^']*)'[^\[]*(?:allowed|have|are) \[([^\]]*)\]", message)
-    if not m or "did you mean" in message:
-        return message
-    choices = re.findall(r"'([^']*)'", m.group(2))
-    return message + did_you_mean(m.group(1), choices)
 
 
 def _validate_plant(plant, where: str) -> None:

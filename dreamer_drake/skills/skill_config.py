@@ -8,7 +8,9 @@ from typing import Optional
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from dreamer_drake.controller.paper_skills import builtin_skills, nominal_posture
 from dreamer_drake.controller.skill import Level, Skill
+from dreamer_drake.errors import did_you_mean
 from dreamer_drake.tasks import TASK_TYPES
 
 
@@ -169,7 +171,6 @@ def make_task(config: TaskConfig, where: str, built: dict | None = None):
             if config.joints:
                 kwargs["joints"] = tuple(config.joints)
             if goal is None:
-                from dreamer_drake.controller.paper_skills import nominal_posture
                 if config.joints:
                     raise ValueError("a posture task with its own joints needs a goal")
                 goal = nominal_posture()
@@ -207,7 +208,6 @@ def _make_levels(configs, where: str, built: dict, first: int = 0) -> list:
 def _extended(config: SkillConfig, where: str, earlier: dict) -> Skill:
     """A fresh copy of the skill `config.extends` names (built-in or an earlier
     SkillConfig of the scenario)."""
-    from dreamer_drake.controller.paper_skills import builtin_skills
     if config.extends in earlier:
         # Made from the configs before it only: a skill that extends the built-in one
         # of its own name must not find itself.
@@ -216,7 +216,6 @@ def _extended(config: SkillConfig, where: str, earlier: dict) -> Skill:
         return make_skill(earlier[config.extends], where, before)
     builtins = builtin_skills()
     if config.extends not in builtins:
-        from dreamer_drake.scenario.scenario import did_you_mean
         have = sorted(set(builtins) | set(earlier))
         raise ValueError(f"{where}.extends: unknown skill '{config.extends}', have "
                          f"{have}{did_you_mean(config.extends, have)}")

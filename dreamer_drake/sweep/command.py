@@ -4,7 +4,7 @@ OUT/runs.csv, OUT/summary.json and OUT/envelope.png, prints the summary table.""
 import os
 from pathlib import Path
 
-from dreamer_drake.cli import UsageError
+from dreamer_drake.errors import UsageError
 
 REPO_RESULTS = Path("results") / "sweeps"
 

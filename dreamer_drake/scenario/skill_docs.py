@@ -1,7 +1,7 @@
 """Generates docs/skills.md from the code: the built-in skills' levels with their tasks,
 gains, saturations and goals (controller/paper_skills.py), the task types and their
 run-time parameters, where the robot, its hand and the terrain's features start, the
-operator events and the metrics. `python -m dreamer_drake.skills.skill_docs >
+operator events and the metrics. `python -m dreamer_drake.scenario.skill_docs >
 docs/skills.md`; a test checks it is current."""
 
 import math
@@ -91,7 +91,7 @@ def render() -> str:
     lines = [
         "# Skills, events and metrics",
         "",
-        "Generated from the code by `python -m dreamer_drake.skills.skill_docs > "
+        "Generated from the code by `python -m dreamer_drake.scenario.skill_docs > "
         "docs/skills.md`",
         "(the built-in skills are `controller/paper_skills.py`); a test checks it is current.",
         "How to write a skill and a scenario of one's own, step by step, is in",

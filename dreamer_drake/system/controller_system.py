@@ -16,6 +16,7 @@ estimator is left out and two more inputs appear: true_state and true_terrain_no
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from dreamer_drake.controller.whole_body_controller import WholeBodyController
+from dreamer_drake.estimator import Estimator
 from dreamer_drake.skills.skill_fsm import SafetyConfig, SkillFSM
 
 STATE_SOURCES = ("estimator", "true_state")
@@ -50,7 +51,6 @@ class ControllerSystem(Diagram):
             upper_body_enabled=upper_body_enabled, base_enabled=base_enabled, nq=model.nq))
         c, f = self.controller, self.fsm
         if state_source == "estimator":
-            from dreamer_drake.estimator import Estimator
             self.estimator = b.AddNamedSystem("estimator", Estimator(
                 model, config=estimator_config, initial_pose=initial_pose,
                 terrain=terrain_map))
