@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from dreamer_drake import _core
-from dreamer_drake.benchmark import (
+from dreamer_drake.benchmarks.controller import (
     FLAT, _states, _states_in_range, paper_skill, skill_with_levels, two_arm_urdf_text)
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig

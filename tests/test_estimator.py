@@ -330,7 +330,7 @@ def test_ports_and_parameters(model):
 
 
 def test_benchmark_function_keys():
-    from dreamer_drake.estimator import benchmark_estimator
+    from dreamer_drake.benchmarks.estimator import benchmark_estimator
     r = benchmark_estimator(300)
     assert r["estimator_ticks"] == 300
     assert 0 < r["estimator_tick_median_us"] <= r["estimator_tick_p99_us"]

@@ -4,9 +4,16 @@ import json
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Meshcat
 
-from dreamer_drake.cli import number
+from dreamer_drake.apps.arguments import number
 from dreamer_drake.errors import UsageError, with_suggestion
+import dreamer_drake.scenario.run as scenario_run
+from dreamer_drake.scenario.field_docs import FIELDS_MD, field_line, field_of_error
+from dreamer_drake.scenario.metrics_probe import SIGNALS
+from dreamer_drake.scenario.plots import plot_run
+from dreamer_drake.scenario.report import format_files, format_metrics
+from dreamer_drake.scenario.scenario import DIAGRAMS, apply_overrides, load_scenario
 
 
 def add_arguments(parser):
@@ -31,7 +38,6 @@ def add_arguments(parser):
 
 def field_error(message: str) -> UsageError:
     """A scenario field's error, pointing to the field's line in diagrams/FIELDS.md."""
-    from dreamer_drake.scenario.field_docs import FIELDS_MD, field_line, field_of_error
     name = field_of_error(message)
     found = field_line(name) if name else None
     if found is None:
@@ -48,7 +54,6 @@ def _shown(path) -> str:
 
 def scenario_path(name: str) -> Path:
     """The scenario file: `name` itself, else diagrams/<name>.yaml if that exists."""
-    from dreamer_drake.scenario.scenario import DIAGRAMS
     path = Path(name)
     if not path.exists() and "/" not in name:
         candidate = DIAGRAMS / (name if name.endswith(".yaml") else f"{name}.yaml")
@@ -58,8 +63,6 @@ def scenario_path(name: str) -> Path:
 
 
 def main(args) -> int:
-    from dreamer_drake.scenario.run import make_skills, run
-    from dreamer_drake.scenario.scenario import DIAGRAMS, apply_overrides, load_scenario
     path = scenario_path(args.scenario)
     try:
         scenario = load_scenario(path)
@@ -75,22 +78,20 @@ def main(args) -> int:
     try:
         # The skills (initial_skill, start_skill events, skills: section) are checked
         # when the diagram is built; check them here, before anything runs.
-        make_skills(scenario)
+        scenario_run.make_skills(scenario)
     except (ValueError, KeyError) as e:
         raise field_error(f"{path}: {with_suggestion(str(e).strip(chr(34)))}") from None
     meshcat = None
     if not args.no_meshcat:
-        from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    result = run(scenario=scenario, meshcat=meshcat, duration=args.duration,
+    result = scenario_run.run(scenario=scenario, meshcat=meshcat, duration=args.duration,
                  realtime_rate=args.realtime, html_path=args.html)
     m = result.metrics
     if m["fell"]:
         print(f"The robot FELL at t = {m['fell_time_s']:.2f} s; the run stopped there.")
     for t, before, after, reason in result.fsm_transitions:
         print(f"  t = {t:6.3f} s  skill {before} -> {after}  ({reason})")
-    from dreamer_drake.scenario.report import format_files, format_metrics
     print()
     print(format_metrics(m, path.stem if path.parent.resolve() == DIAGRAMS else "",
                          shortened=args.duration is not None
@@ -99,11 +100,9 @@ def main(args) -> int:
         with open(args.metrics_json, "w") as f:
             json.dump(m, f, indent=2)
     if args.log:
-        from dreamer_drake.scenario.metrics_probe import SIGNALS
         np.savez(args.log, t=result.times, torques=result.torques,
                  **{name: result.signals[k] for k, name in enumerate(SIGNALS)})
     if args.plot:
-        from dreamer_drake.scenario.plots import plot_run
         plot_run(result, scenario, args.plot)
     written = format_files({"metrics": args.metrics_json, "replay": args.html,
                             "plot": args.plot, "log": args.log})

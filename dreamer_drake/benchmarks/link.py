@@ -2,7 +2,7 @@
 processes in a network namespace made for the purpose (needs root and iproute2; no
 packet leaves it), the balance scenario with a push, at several controller periods.
 
-    python -m dreamer_drake.hardware.link_benchmark [--periods 0.001 0.002 0.005]
+    python -m dreamer_drake.benchmarks.link [--periods 0.001 0.002 0.005]
         [--duration 5] [--json PATH]
 
 Per period: the controller's status-to-command latency (a status's arrival to the
@@ -122,7 +122,7 @@ def format_rows(rows) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.link_benchmark",
+    p = argparse.ArgumentParser(prog="python -m dreamer_drake.benchmarks.link",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--periods", type=float, nargs="+", default=[0.001, 0.002, 0.005])
     p.add_argument("--duration", type=float, default=5.0)

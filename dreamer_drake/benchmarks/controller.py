@@ -395,8 +395,8 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
     try:
-        from dreamer_drake.estimator import odometry_figures
-        from dreamer_drake.estimator.benchmark import benchmark_estimator
+        from dreamer_drake.benchmarks.estimator import benchmark_estimator
+        from dreamer_drake.estimator.harness import odometry_figures
         from dreamer_drake.model.terrain import Terrain, TerrainConfig
         # Both backends in the same run: the speed-up is their ratio of medians.
         for prefix, terrain in (("estimator", None),

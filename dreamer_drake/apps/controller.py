@@ -40,7 +40,26 @@ import math
 import sys
 import time
 
+from pydrake.geometry import Meshcat
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
 from dreamer_drake.errors import UsageError
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL, HardwareInterface
+from dreamer_drake.hardware.lcmtypes import MODE_RUN
+from dreamer_drake.hardware.messages import (
+    MessageError, decode_status, peek_status, status_present)
+from dreamer_drake.hardware.realtime import (
+    ArrivalLog, PacedLoop, StatusSchedule, StopRequest, WallSchedule, limit_blas_threads,
+    percentiles, quiet_garbage_collector, summary_us)
+from dreamer_drake.hardware.session import Session, load_key
+from dreamer_drake.hardware.watchdog import CommandGate, StatusValidator, WallWatchdog
+from dreamer_drake.model import ControlModel
+from dreamer_drake.scenario.loopback import hardware_config_for
+from dreamer_drake.scenario.run import make_controller, make_skills, terrain_map_for
+from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
+from dreamer_drake.skills.operator_events import OperatorEventSource
 
 
 def add_arguments(parser):
@@ -76,7 +95,6 @@ def add_arguments(parser):
 
 
 def _check(args):
-    from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
     try:
         scenario = load_scenario(args.scenario)
         if args.set:
@@ -96,7 +114,6 @@ def _check(args):
         raise UsageError(f"--sync-grace-ms: must be >= 0, got {args.sync_grace_ms}")
     if not (0 < args.realtime_rate <= 10):
         raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
-    from dreamer_drake.hardware.session import load_key
     try:
         args.key = load_key(args.key_file)
     except ValueError as e:
@@ -110,13 +127,6 @@ def build(scenario, lcm, hw_config, meshcat=None, status_inbox=False, clock_rate
     status_inbox: the statuses queued and delivered one per tick (--clock status);
     gate: the watchdog.CommandGate the commands go out through; status_check: the
     session's check of each status's bytes."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from dreamer_drake.hardware.hardware_interface import HardwareInterface
-    from dreamer_drake.scenario.loopback import make_controller, terrain_map_for
-    from dreamer_drake.model import ControlModel
-    from dreamer_drake.scenario.run import make_skills
-    from dreamer_drake.skills.operator_events import OperatorEventSource
     b = DiagramBuilder()
     model = ControlModel()
     skills = make_skills(scenario)
@@ -139,7 +149,6 @@ class _Watch:
     """Arrival times of statuses, and the per-command bookkeeping of the loop."""
 
     def __init__(self, hw, context, hw_config, print_every=1.0, quiet=False):
-        from dreamer_drake.hardware.realtime import ArrivalLog
         self.hw = hw
         self.context = context
         self.config = hw_config
@@ -166,7 +175,6 @@ class _Watch:
 
     def OnStatus(self, data: bytes) -> None:
         try:
-            from dreamer_drake.hardware.messages import peek_status
             now = time.perf_counter()
             utime, seq = peek_status(data)
             self.arrivals.put(seq, now)
@@ -176,7 +184,6 @@ class _Watch:
             pass
 
     def OnTick(self, j, t, target, begin, end, status):
-        from dreamer_drake.hardware.lcmtypes import MODE_RUN
         hw_ctx = self.hw.GetMyContextFromRoot(self.context)
         if j % self.ratio == 0:
             gate = self.hw.gate
@@ -230,7 +237,6 @@ class _Watch:
                   flush=True)
         if not self.quiet and end >= self._next_print:
             self._next_print = end + self.print_every
-            from dreamer_drake.hardware.realtime import percentiles
             med, p99 = percentiles(self._window)
             self._window = []
             lat = "-" if med is None else f"{med * 1e6:.0f}/{p99 * 1e6:.0f} us"
@@ -241,7 +247,6 @@ class _Watch:
 
 
 def _wait_first_status(hw, context, timeout, channel, url, stop):
-    from dreamer_drake.hardware.messages import MessageError, decode_status, status_present
     deadline = None if timeout == 0 else time.perf_counter() + timeout
     print(f"[controller] waiting for status on {channel} at {url} ...", file=sys.stderr,
           flush=True)
@@ -260,18 +265,8 @@ def _wait_first_status(hw, context, timeout, channel, url, stop):
 
 
 def main(args) -> int:
-    from dreamer_drake.hardware.realtime import StopRequest
     stop = StopRequest()  # from here on a signal ends the run cleanly
     scenario = _check(args)
-    from pydrake.lcm import DrakeLcm
-    from pydrake.systems.analysis import Simulator
-
-    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.scenario.loopback import hardware_config_for
-    from dreamer_drake.hardware.realtime import (
-        PacedLoop, StatusSchedule, WallSchedule, limit_blas_threads,
-        quiet_garbage_collector,
-        summary_us)
     limit_blas_threads(1)
     url = args.lcm_url or DEFAULT_LCM_URL
     overrides = dict(watchdog_timeout=args.watchdog_ms / 1e3)
@@ -285,8 +280,6 @@ def main(args) -> int:
     except ValueError as e:
         raise UsageError(str(e)) from None
     lcm = DrakeLcm(url)
-    from dreamer_drake.hardware.session import Session
-    from dreamer_drake.hardware.watchdog import CommandGate, StatusValidator, WallWatchdog
     session = Session(args.key)
     print(f"[controller] {session.Describe()}", file=sys.stderr, flush=True)
     gate = CommandGate(hw_config.watchdog_timeout, hw_config.command_period, lcm_url=url,
@@ -297,7 +290,6 @@ def main(args) -> int:
         clock_rate=args.realtime_rate)
     meshcat = None
     if args.meshcat:
-        from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"Meshcat (operator buttons): {meshcat.web_url()}", flush=True)
     diagram, parts = build(scenario, lcm, hw_config, meshcat,

@@ -1,7 +1,10 @@
 """`dreamer-drake benchmark [--json [PATH]] [--ticks N] [--scenarios [--seconds S]
 [--only NAME ...] [--no-meshcat]] [--experiments DIR [--jobs N]]`."""
 
+from dreamer_drake.benchmarks.controller import run_benchmark, run_scenario_benchmark
 from dreamer_drake.errors import UsageError
+from dreamer_drake.scenario.experiments import run_experiments
+from dreamer_drake.scenario.scenario import DIAGRAMS
 
 
 def add_arguments(parser):
@@ -30,16 +33,12 @@ def main(args) -> int:
     if args.experiments:
         if args.jobs < 1:
             raise UsageError(f"--jobs: at least 1, got {args.jobs}")
-        from dreamer_drake.scenario.experiments import run_experiments
         run_experiments(args.experiments, jobs=args.jobs)
         return 0
     if args.scenarios:
         if not args.seconds > 0:
             raise UsageError(f"--seconds: must be > 0, got {args.seconds}")
-        from pathlib import Path
-        from dreamer_drake.benchmark import run_scenario_benchmark
-        known = sorted(p.stem for p in (Path(__file__).resolve().parents[1] /
-                                        "diagrams").glob("*.yaml"))
+        known = sorted(p.stem for p in DIAGRAMS.glob("*.yaml"))
         unknown = [n for n in args.only or () if n not in known]
         if unknown:
             raise UsageError(f"--only: no scenario {unknown} in diagrams/; have {known}")
@@ -48,7 +47,6 @@ def main(args) -> int:
         return 0
     if args.ticks < 100:
         raise UsageError(f"--ticks: at least 100, got {args.ticks}")
-    from dreamer_drake.benchmark import run_benchmark
     if args.json == "-":
         raise UsageError("--json: give a PATH (JSON to standard output only with --scenarios)")
     run_benchmark(ticks=args.ticks, json_path=args.json, quick=args.quick)

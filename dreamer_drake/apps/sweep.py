@@ -5,6 +5,9 @@ import os
 from pathlib import Path
 
 from dreamer_drake.errors import UsageError
+from dreamer_drake.sweep.engine import run_sweep
+from dreamer_drake.sweep.report import format_table
+from dreamer_drake.sweep.spec import SweepError, load_sweep
 
 REPO_RESULTS = Path("results") / "sweeps"
 
@@ -25,9 +28,6 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
-    from dreamer_drake.sweep.engine import run_sweep
-    from dreamer_drake.sweep.report import format_table
-    from dreamer_drake.sweep.spec import SweepError, load_sweep
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.max_runs is not None and args.max_runs < 1:

@@ -15,7 +15,7 @@ the controller's newest command (it waits for it, at most 20 ms after that comma
 arrived): the controller, which follows the robot's clock, would otherwise fall behind
 for good. The controller reads every status in order, so this lead is what the
 rehearsal adds to the status -> command latency (in robot time): 10 ms, two
-controller periods at 200 Hz (link_benchmark at 200 Hz on a 2-core machine, real-time
+controller periods at 200 Hz (benchmarks/link.py at 200 Hz on a 2-core machine, real-time
 x0.55-0.64: latency median 8.3 ms with the 10 ms lead, 30 ms with 25). --max-lead-ms 0
 never waits, as a real robot.
 
@@ -36,7 +36,35 @@ import math
 import sys
 import time
 
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.lcm import DrakeLcm
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from dreamer_drake.controller.skill import Skill
+from dreamer_drake.controller.whole_body_control import ControlStatus
 from dreamer_drake.errors import UsageError
+from dreamer_drake.hardware.guard import received
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL, handle_drake_lcm
+from dreamer_drake.hardware.lcmtypes import MODE_RUN, dreamer_command_t
+from dreamer_drake.hardware.messages import MessageError, decode_command, peek_command
+from dreamer_drake.hardware.realtime import (
+    ArrivalLog, LeadSchedule, PacedLoop, StopRequest, limit_blas_threads, percentiles,
+    quiet_garbage_collector, summary_us)
+from dreamer_drake.hardware.session import Session, load_key
+from dreamer_drake.hardware.simulated_robot_lcm import (
+    RobotLinkConfig, SimulatedRobotLcm, torque_limit_error)
+from dreamer_drake.model import ControlModel
+from dreamer_drake.scenario.disturbances import Disturbances
+from dreamer_drake.scenario.loopback import set_standing
+from dreamer_drake.scenario.metrics import compute_metrics
+from dreamer_drake.scenario.metrics_probe import AddMetricsProbe, SIGNALS
+from dreamer_drake.scenario.run import SetFallMonitor, make_robot
+from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
 
 
 def add_arguments(parser):
@@ -71,7 +99,6 @@ def add_arguments(parser):
 
 
 def _check(args):
-    from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
     try:
         scenario = load_scenario(args.scenario)
         if args.set:
@@ -90,7 +117,6 @@ def _check(args):
         raise UsageError(f"--max-lead-ms: must be >= 0, got {args.max_lead_ms}")
     if not (0 < args.realtime_rate <= 10):
         raise UsageError(f"--realtime-rate: must be in (0, 10], got {args.realtime_rate}")
-    from dreamer_drake.hardware.session import load_key
     try:
         args.key = load_key(args.key_file)
     except ValueError as e:
@@ -100,16 +126,6 @@ def _check(args):
 
 def build(scenario, lcm, link_config, meshcat=None, session=None):
     """(diagram, parts): SimulatedRobotLcm, disturbances, the metrics probe, logs."""
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
-    from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
-
-    from dreamer_drake.scenario.loopback import make_robot
-    from dreamer_drake.hardware.simulated_robot_lcm import SimulatedRobotLcm
-    from dreamer_drake.model import ControlModel
-    from dreamer_drake.scenario.disturbances import Disturbances
-    from dreamer_drake.scenario.metrics_probe import AddMetricsProbe
     scenario.Validate()
     b = DiagramBuilder()
     sim_robot = make_robot(scenario)
@@ -142,7 +158,6 @@ class _Watch:
     """Status publish times, command arrivals (round-trip latency), mode reports."""
 
     def __init__(self, robot_lcm, context, quiet=False, print_every=1.0):
-        from dreamer_drake.hardware.realtime import ArrivalLog
         self.robot_lcm = robot_lcm
         self.context = context
         self.published = ArrivalLog()
@@ -162,7 +177,6 @@ class _Watch:
 
     def OnCommand(self, data: bytes) -> None:
         try:
-            from dreamer_drake.hardware.messages import peek_command
             now = time.perf_counter()
             self.latest_command = data
             if self.counting:
@@ -201,7 +215,6 @@ class _Watch:
             self._transitions_seen = len(link.transitions)
         if not self.quiet and end >= self._next_print:
             self._next_print = end + self.print_every
-            from dreamer_drake.hardware.realtime import percentiles
             med, p99 = percentiles(self.window)
             self.window = []
             lat = "-" if med is None else f"{med * 1e6:.0f}/{p99 * 1e6:.0f} us"
@@ -216,11 +229,6 @@ def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, st
     """Publishes the initial sample every plant period until a valid MODE_RUN command
     (within the motors' limits) arrives; returns the number of statuses published
     (None on timeout)."""
-    from dreamer_drake.hardware.guard import received
-    from dreamer_drake.hardware.hardware_interface import handle_drake_lcm
-    from dreamer_drake.hardware.lcmtypes import MODE_RUN, dreamer_command_t
-    from dreamer_drake.hardware.messages import MessageError, decode_command
-    from dreamer_drake.hardware.simulated_robot_lcm import torque_limit_error
     c = robot_lcm.config
     print(f"[robot-sim] waiting for commands on {c.command_channel} at {url} (publishing "
           f"{c.status_channel}) ...", file=sys.stderr, flush=True)
@@ -251,23 +259,8 @@ def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, st
 
 
 def main(args) -> int:
-    from dreamer_drake.hardware.realtime import StopRequest
     stop = StopRequest()  # from here on a signal ends the run cleanly
     scenario = _check(args)
-    from pydrake.common.value import AbstractValue
-    from pydrake.lcm import DrakeLcm
-    from pydrake.systems.analysis import Simulator
-
-    from dreamer_drake.controller.skill import Skill
-    from dreamer_drake.controller.whole_body_control import ControlStatus
-    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.scenario.loopback import set_standing
-    from dreamer_drake.hardware.realtime import (
-        LeadSchedule, PacedLoop, limit_blas_threads,
-        quiet_garbage_collector, summary_us)
-    from dreamer_drake.hardware.simulated_robot_lcm import RobotLinkConfig
-    from dreamer_drake.scenario.metrics import compute_metrics
-    from dreamer_drake.scenario.run import SetFallMonitor
     limit_blas_threads(1)
     url = args.lcm_url or DEFAULT_LCM_URL
     link_config = RobotLinkConfig(watchdog_timeout=args.watchdog_ms / 1e3,
@@ -283,10 +276,8 @@ def main(args) -> int:
     lcm = DrakeLcm(url)
     meshcat = None
     if not args.no_meshcat:
-        from pydrake.geometry import Meshcat
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    from dreamer_drake.hardware.session import Session
     session = Session(args.key)
     print(f"[robot-sim] {session.Describe()}", file=sys.stderr, flush=True)
     diagram, parts = build(scenario, lcm, link_config, meshcat, session)
@@ -318,7 +309,6 @@ def main(args) -> int:
         return 3
     robot_lcm.SetSequenceOffset(context, frozen)
     schedule = LeadSchedule(rate=args.realtime_rate, max_lead=args.max_lead_ms / 1e3)
-    from dreamer_drake.hardware.messages import peek_command
     schedule.OnCommand(peek_command(watch.first_command)[0], time.perf_counter())
     watch.schedule = schedule
     watch.counting = True
@@ -372,8 +362,6 @@ def main(args) -> int:
         with open(args.metrics_json, "w") as f:
             json.dump(metrics, f, indent=2)
     if args.log:
-        import numpy as np
-        from dreamer_drake.scenario.metrics_probe import SIGNALS
         np.savez(args.log, t=log.sample_times(), torques=tlog.data(),
                  **{name: log.data()[k] for k, name in enumerate(SIGNALS)})
     return 0

@@ -4,7 +4,12 @@ disturbances, duration, and where the robot, its hand and the terrain's features
 
 import math
 
+from dreamer_drake.apps.simulate import scenario_path
+from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE
 from dreamer_drake.errors import UsageError, did_you_mean
+from dreamer_drake.scenario.run import make_skills
+from dreamer_drake.scenario.scenario import (
+    DIAGRAMS, InitialPoseConfig, load_scenario, scenario_names)
 
 
 def add_arguments(parser):
@@ -18,9 +23,6 @@ def _num(v) -> str:
 
 def describe(scenario, name: str) -> str:
     """The text `scenarios NAME` prints for a loaded scenario."""
-    from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE
-    from dreamer_drake.scenario.run import make_skills
-    from dreamer_drake.scenario.scenario import InitialPoseConfig
     s = scenario
     out = [f"{name}: {s.description or s.name}", "",
            f"duration {_num(s.duration)} s, controller every {_num(1000 * s.controller_period)} ms, "
@@ -91,8 +93,6 @@ def describe(scenario, name: str) -> str:
 
 
 def main(args) -> int:
-    from dreamer_drake.scenario.scenario import DIAGRAMS, load_scenario, scenario_names
-    from dreamer_drake.simulate import scenario_path
     if args.name is None:
         names = scenario_names()
         width = max(len(n) for n in names)
