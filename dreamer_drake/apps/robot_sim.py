@@ -62,7 +62,7 @@ from dreamer_drake.model import ControlModel
 from dreamer_drake.scenario.disturbances import Disturbances
 from dreamer_drake.scenario.loopback import set_standing
 from dreamer_drake.scenario.metrics import compute_metrics
-from dreamer_drake.scenario.metrics_probe import AddMetricsProbe, SIGNALS
+from dreamer_drake.scenario.metrics_probe import SIGNALS, AddMetricsProbe
 from dreamer_drake.scenario.run import SetFallMonitor, make_robot
 from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
 

@@ -2,23 +2,42 @@
 estimator), printed as a table and optionally written as JSON. Figures are machine
 dependent: run on a quiet machine, compare ratios measured in one run."""
 
+import dataclasses
+from importlib.metadata import version
 import json
+import math
+from pathlib import Path
 import platform
+import sys
 import time
 import xml.etree.ElementTree as ET
 
 import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
+from dreamer_drake.benchmarks.estimator import benchmark_estimator
 from dreamer_drake.controller import ControllerMemory, Level, Skill, WholeBodyControl
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
-from dreamer_drake.controller.inequality_qp import InequalityQpConfig
+from dreamer_drake.controller.inequality_qp import InequalityQp, InequalityQpConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
-from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.controller.paper_skills import (
     NOMINAL_HAND_BASE, base_damping_task, com_task, nominal_posture, posture_task)
+from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
+from dreamer_drake.estimator.harness import odometry_figures
 from dreamer_drake.model import ControlModel
+from dreamer_drake.model.omni_rollers import OmniRollerConfig
 from dreamer_drake.model.paths import dreamer_urdf_path
 from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
+from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
+from dreamer_drake.model.terrain import Terrain, TerrainConfig
+from dreamer_drake.robot.simulated_robot import SimulatedRobot
+from dreamer_drake.scenario.loop_profile import CATEGORIES, LoopProfile
+from dreamer_drake.scenario.run import make_robot, make_skills, run
+from dreamer_drake.scenario.scenario import load_scenario
 from dreamer_drake.tasks import HandBaseTask, HandOrientationTask, JointTask
 
 FLAT = np.tile([0.0, 0.0, 1.0], 3)
@@ -95,11 +114,6 @@ def _qp_solver_figures(model, n_states):
     Clarabel on the same problems in one run, alternating: the problems the
     slope_16deg.yaml controller options build on states in range where the
     hierarchy's torque breaks a bound."""
-    import dataclasses
-    from pathlib import Path
-    from dreamer_drake.controller.inequality_qp import InequalityQp
-    from dreamer_drake.scenario.run import make_skills
-    from dreamer_drake.scenario.scenario import load_scenario
     scenario = load_scenario(Path(__file__).resolve().parents[1] / "diagrams" /
                              "slope_16deg.yaml")
     skill = make_skills(scenario)["kinesthetic_steep"]
@@ -230,11 +244,6 @@ def two_arm_urdf_text() -> str:
 def plant_realtime_factor(roller_count: int, sim_seconds: float = 1.0) -> float:
     """Real-time factor of the simulated plant alone: the robot standing on flat
     ground with zero motor torques (it sags onto its joint limits), SAP at 1 ms."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from dreamer_drake.model.omni_rollers import OmniRollerConfig
-    from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
-    from dreamer_drake.robot.simulated_robot import SimulatedRobot
     builder = DiagramBuilder()
     robot = builder.AddSystem(SimulatedRobot(SimulatedPlantConfig(
         rollers=OmniRollerConfig(count=roller_count))))
@@ -255,12 +264,6 @@ def plant_replay_wall(scenario, times, torques, sim_seconds: float) -> float:
     driven open loop by a closed-loop run's logged motor torques (times (N,), torques
     (12, N); a zero-order hold at the log period): the plant's share of that run,
     estimated."""
-    import math
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
-    from dreamer_drake.scenario.run import make_robot
     builder = DiagramBuilder()
     robot = builder.AddSystem(make_robot(scenario))
     if len(times) >= 2:
@@ -288,14 +291,9 @@ def scenario_figures(seconds: float = 2.0, meshcat: bool = True, names=None) -> 
     this process, no browser), and the share of wall time per system from a second,
     profiled run (scenario/loop_profile.py; the plant's share from the plant alone
     replaying that run's torques, plant_replay_wall)."""
-    from pathlib import Path
-    from dreamer_drake.scenario.loop_profile import LoopProfile
-    from dreamer_drake.scenario.run import run
-    from dreamer_drake.scenario.scenario import load_scenario
     out = {}
     mc = None
     if meshcat:
-        from pydrake.geometry import Meshcat
         mc = Meshcat()
     for path in sorted((Path(__file__).resolve().parents[1] / "diagrams").glob("*.yaml")):
         if names and path.stem not in names:
@@ -325,7 +323,6 @@ def run_scenario_benchmark(seconds: float = 2.0, json_path=None, meshcat: bool =
                            names=None) -> dict:
     """`dreamer-drake benchmark --scenarios`: scenario_figures, printed as a table and
     written as JSON to json_path ("-": standard output, instead of the table)."""
-    import sys
     result = {"machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
                          f"Python {platform.python_version()}",
               "drake_version": _drake_version(),
@@ -342,7 +339,6 @@ def run_scenario_benchmark(seconds: float = 2.0, json_path=None, meshcat: bool =
 
 
 def _print_scenarios(r):
-    from dreamer_drake.scenario.loop_profile import CATEGORIES
     print(f"machine: {r['machine']}, drake {r['drake_version']}")
     cols = list(CATEGORIES) + ["deepcopy"]
     print(f"{'scenario':28s} {'x real':>6s} {'Meshcat':>7s}  " +
@@ -395,9 +391,6 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
     result["plant_realtime_factor_by_roller_count"] = {
         str(n): float(plant_realtime_factor(n, 0.3 if quick else 1.0)) for n in (6, 10, 14)}
     try:
-        from dreamer_drake.benchmarks.estimator import benchmark_estimator
-        from dreamer_drake.estimator.harness import odometry_figures
-        from dreamer_drake.model.terrain import Terrain, TerrainConfig
         # Both backends in the same run: the speed-up is their ratio of medians.
         for prefix, terrain in (("estimator", None),
                                 ("estimator_with_map", Terrain(TerrainConfig(kind="flat")))):
@@ -420,7 +413,6 @@ def run_benchmark(ticks: int = 2000, json_path=None, quick: bool = False) -> dic
 
 def _drake_version():
     try:
-        from importlib.metadata import version
         return version("drake")
     except Exception:  # an unusual install: not fatal for a benchmark
         return "unknown"

@@ -12,6 +12,7 @@ from dreamer_drake.estimator.calibration import (
     accumulate_window, close_window, first_quat, heading_quat, startup_gains,
     track_yaw_bias)
 from dreamer_drake.estimator.checks import check_encoders, check_imu
+from dreamer_drake.estimator.compiled import CompiledTick
 from dreamer_drake.estimator.config import (
     GRAVITY, EstimatorConfig, EstimatorGains, EstimatorStatus)
 from dreamer_drake.estimator.fusion import fused_velocity
@@ -88,7 +89,6 @@ class EstimatorCore:
             if terrain is not None else None
         self._compiled = None
         if backend == "compiled":
-            from dreamer_drake.estimator.compiled import CompiledTick
             self._compiled = CompiledTick.Make(self)
         self.backend = "compiled" if self._compiled is not None else "reference"
 

@@ -18,12 +18,13 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 
 from dreamer_drake.constraints import MakeDreamerConstraints
-from dreamer_drake.estimator.estimator import EstimatorCore, EstimatorStatus
+from dreamer_drake.estimator.estimator import Estimator, EstimatorCore, EstimatorStatus
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.robot_indices import (
     ACTUATED_JOINTS, ENCODER_JOINTS, UPPER_BODY_JOINTS, WHEEL_JOINTS, WIRE)
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE as B, SENSOR_BUNDLE_SIZE
 from dreamer_drake.robot.sensors import SensorConfig
+from dreamer_drake.robot.simulated_robot import SimulatedRobot
 
 # Upper-body posture held by the harness: arm hanging, elbow bent (right_j3 = 90 deg).
 HOLD_POSTURE = {"right_j3": math.pi / 2}
@@ -172,9 +173,6 @@ def run_odometry_drive(path: DrivePath | None = None, sensor_config=None,
                        estimator_config=None, log_period=0.01) -> dict:
     """Drives the simulated robot open loop along `path` on flat ground with the
     estimator fed by the sensor bundle; returns the figures and the logs."""
-    from dreamer_drake.estimator import Estimator
-    from dreamer_drake.robot.simulated_robot import SimulatedRobot
-
     path = path or DrivePath()
     model = ControlModel()
     W = base_twist_to_wheel_speeds(model)

@@ -19,17 +19,26 @@ late: `--probe` measures it on the wire, see probe_main).
 
 import argparse
 import json
+import os
+import signal
 import sys
 import time
 
+import lcm as lcm_module
 import numpy as np
+
+from dreamer_drake.hardware.guard import received
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+from dreamer_drake.hardware.lcmtypes import (
+    MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t)
+from dreamer_drake.hardware.messages import (
+    COMMAND_CHANNEL, STATUS_CHANNEL, status_from_bundle)
+from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 
 
 def standing_status(sequence: int, utime: int):
     """A status of a robot at rest: joints at 0, gravity on the accelerometer, motors
     enabled."""
-    from dreamer_drake.hardware.messages import status_from_bundle
-    from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
     x = np.zeros(SENSOR_BUNDLE_SIZE)
     x[SENSOR_BUNDLE.accelerometer] = (0.0, 0.0, 9.81)
     x[SENSOR_BUNDLE.motor_enable] = 1.0
@@ -49,12 +58,6 @@ def probe_main(argv=None) -> int:
     heard (the type's fingerprint), the time to the first DAMP command heard after it
     (`damp_after_last_status_ms`). It only peeks at the bytes and asks for real-time
     scheduling (when allowed), so its clock is the wire's, not that of a busy sender."""
-    import os
-    import signal
-    import lcm as lcm_module
-    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.hardware.lcmtypes import MODE_DAMP, dreamer_command_t, dreamer_status_t
-    from dreamer_drake.hardware.messages import COMMAND_CHANNEL, STATUS_CHANNEL
     p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary --probe")
     p.add_argument("--probe", action="store_true")
     p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)
@@ -106,12 +109,6 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--probe" in argv:
         return probe_main(argv)
-    import lcm as lcm_module
-    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN
-    from dreamer_drake.hardware.guard import received
-    from dreamer_drake.hardware.lcmtypes import dreamer_command_t
-    from dreamer_drake.hardware.messages import COMMAND_CHANNEL, STATUS_CHANNEL
     p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)

@@ -22,7 +22,12 @@ import signal
 import sys
 import time
 
+import lcm as lcm_module
 import numpy as np
+
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+from dreamer_drake.hardware.lcmtypes import dreamer_status_t
+from dreamer_drake.hardware.messages import peek_status
 
 
 class StatusFaults:
@@ -39,8 +44,6 @@ class StatusFaults:
                        "missing_joint": 0}
 
     def __call__(self, data: bytes, now: float = 0.0):
-        from dreamer_drake.hardware.lcmtypes import dreamer_status_t
-        from dreamer_drake.hardware.messages import peek_status
         self.counts["received"] += 1
         _, seq = peek_status(data)
         corrupt = seq in self.nan_at or seq in self.missing_at
@@ -68,8 +71,6 @@ class StatusFaults:
 
 
 def main(argv=None) -> int:
-    import lcm as lcm_module
-    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
     p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.faults",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)

@@ -72,6 +72,7 @@ from dataclasses import dataclass, field, replace
 import math
 import time
 
+import lcm as lcm_package
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
@@ -80,7 +81,8 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubsc
 
 from dreamer_drake.hardware.guard import (
     GuardedSerializer, is_undecodable, received, serial_of)
-from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t
+from dreamer_drake.hardware.lcmtypes import (
+    MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t)
 from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, REJECT_REASONS, STATUS_CHANNEL, MessageError, command_from_torques,
     decode_status, status_present, utime_of)
@@ -360,7 +362,6 @@ class StatusInbox(LeafSystem):
                  order: OrderLimits | None = None, check=None, clock_rate: float = 1.0,
                  clock=time.perf_counter, rebind_after: float | None = None):
         super().__init__()
-        import lcm as lcm_package
         if not (isinstance(capacity, int) and capacity >= 1):
             raise ValueError(f"StatusInbox.capacity: an int >= 1, got {capacity!r}")
         if isinstance(lcm, str):

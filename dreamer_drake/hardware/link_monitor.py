@@ -26,6 +26,11 @@ alarm in its status (it saw another command sender). The sessions seen are repor
 (`command_sessions`, `status_sessions`).
 """
 
+from dreamer_drake.hardware.guard import received
+from dreamer_drake.hardware.lcmtypes import dreamer_command_t, dreamer_status_t
+from dreamer_drake.hardware.order import OrderLimits, OrderState, check_order
+from dreamer_drake.hardware.realtime import ArrivalLog, percentiles
+
 STALE_S = 0.050
 _MODE_NAMES = {0: "off", 1: "damp", 2: "run"}
 
@@ -35,7 +40,6 @@ class LinkStats:
 
     def __init__(self, verify=None):
         """verify(data) -> MessageError | None: the link key's check (session.py)."""
-        from dreamer_drake.hardware.realtime import ArrivalLog
         self._verify = verify
         self._sessions = {"status": {}, "command": {}}  # session -> last arrival
         self._bound, self._bound_time = {}, {}
@@ -55,7 +59,6 @@ class LinkStats:
         self.command_mode = None
         self.robot_last_command_sequence = None
         self.rejected = {"status": {}, "command": {}}  # reason -> count
-        from dreamer_drake.hardware.order import OrderLimits, OrderState
         # Periods: the fastest either side sends at (1 kHz).
         self._order = {k: (OrderState(), OrderLimits(period=0.001))
                        for k in ("status", "command")}
@@ -71,7 +74,6 @@ class LinkStats:
         counts[reason] = counts.get(reason, 0) + 1
 
     def _Order(self, which: str, msg, t: float) -> bool:
-        from dreamer_drake.hardware.order import check_order
         state, limits = self._order[which]
         after, reason, _ = check_order(state, limits, msg.sequence, msg.utime, t)
         self._order[which] = (after, limits)
@@ -103,8 +105,6 @@ class LinkStats:
             self._foreign_time is not None and now - self._foreign_time <= 1.0)
 
     def OnStatus(self, data: bytes, t: float) -> None:
-        from dreamer_drake.hardware.guard import received
-        from dreamer_drake.hardware.lcmtypes import dreamer_status_t
         msg = received(dreamer_status_t, data, self._verify)
         if msg.error is not None:
             self.status_undecodable += 1
@@ -125,8 +125,6 @@ class LinkStats:
         self.robot_last_command_sequence = int(msg.last_command_sequence)
 
     def OnCommand(self, data: bytes, t: float) -> None:
-        from dreamer_drake.hardware.guard import received
-        from dreamer_drake.hardware.lcmtypes import dreamer_command_t
         msg = received(dreamer_command_t, data, self._verify)
         if msg.error is not None:
             if msg.error.reason == "unauthenticated":
@@ -149,7 +147,6 @@ class LinkStats:
             self.w_latency.append(t - sent)
 
     def Report(self, now: float, interval: float) -> dict:
-        from dreamer_drake.hardware.realtime import percentiles
         med, p99 = percentiles(self.w_latency)
         status_age = None if self.last_status_time is None else now - self.last_status_time
         command_age = None if self.last_command_time is None else now - self.last_command_time

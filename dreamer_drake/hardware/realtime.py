@@ -45,19 +45,22 @@ small matrix product and starve the other process on a 2-core machine: the
 controller tick is ~7x slower with them), and small statistics helpers.
 """
 
-from dataclasses import dataclass, field
 import ctypes
+from dataclasses import dataclass, field
+import gc
 import math
+import signal
 import time
 
 import numpy as np
+from pydrake.systems.analysis import SimulatorStatus
 
 
 def limit_blas_threads(n: int = 1) -> list:
     """Sets the thread count of every OpenBLAS loaded in this process (numpy's and
     scipy's); returns the libraries changed. Safe when none is found."""
     try:
-        import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS)
+        import scipy.linalg  # noqa: F401  # lazy: loads scipy's own OpenBLAS, to set its threads too
     except ImportError:
         pass
     changed = []
@@ -329,7 +332,6 @@ class PacedLoop:
             self.interrupted += 1
 
     def Run(self, t_end: float) -> LoopStats:
-        from pydrake.systems.analysis import SimulatorStatus
         sim = self.simulator
         s = self.stats
         t_start = sim.get_context().get_time()
@@ -380,7 +382,6 @@ def quiet_garbage_collector() -> None:
     """Before a real-time loop: collect once and freeze what exists (the diagram, the
     models, pydrake), so that later full collections do not walk it (they took tens
     of ms: a missed watchdog)."""
-    import gc
     gc.collect()
     gc.freeze()
 
@@ -391,7 +392,6 @@ class StopRequest:
     moment of its run (the caller then stops safely)."""
 
     def __init__(self):
-        import signal
         self.requested = False
         self.signal = None
         self._loops = []

@@ -61,10 +61,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import MatrixGain
 
+from dreamer_drake.hardware.guard import GuardedSerializer, is_undecodable, serial_of
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
 from dreamer_drake.hardware.lcmtypes import (
     MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
-from dreamer_drake.hardware.guard import GuardedSerializer, is_undecodable, serial_of
 from dreamer_drake.hardware.messages import (
     COMMAND_CHANNEL, STATUS_CHANNEL, MessageError, command_present, decode_command,
     status_from_bundle, utime_of)
@@ -396,7 +398,6 @@ class SimulatedRobotLcm(Diagram):
         the statuses and checks the commands' authentication."""
         super().__init__()
         self.session = session or Session(None)
-        from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
         self.config = config or RobotLinkConfig()
         self.config.Validate()
         if lcm is None or isinstance(lcm, str):
@@ -422,7 +423,6 @@ class SimulatedRobotLcm(Diagram):
             c.status_channel, GuardedSerializer(dreamer_status_t, sign=self.session.Sign),
             lcm, publish_period=sample_period, publish_offset=c.publish_offset))
         # The drives' joint velocities: the actuated joints of the true state.
-        from pydrake.systems.primitives import MatrixGain
         idx = robot.control_model_indices
         select = np.zeros((len(ACTUATED_JOINTS), idx.nq + idx.nv))
         select[np.arange(len(ACTUATED_JOINTS)), idx.nq + idx.actuated_v] = 1.0

@@ -29,18 +29,26 @@ worked through its queue); this one does not depend on the ticks:
                    to 1 ms by Start).
 """
 
+import ctypes
 import math
+import multiprocessing
+import os
+import signal
 import struct
 import sys
 import threading
 import time
 
+import lcm as lcm_package
 import numpy as np
 
 from dreamer_drake.hardware.guard import received
 from dreamer_drake.hardware.lcmtypes import MODE_DAMP, MODE_RUN, dreamer_status_t
-from dreamer_drake.hardware.messages import MessageError, decode_status
+from dreamer_drake.hardware.messages import (
+    REJECT_REASONS, MessageError, command_from_torques, decode_status)
 from dreamer_drake.hardware.order import OrderLimits, StatusOrder
+from dreamer_drake.hardware.session import SessionBinding, session_of
+from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 
 
 class _Layout:
@@ -85,7 +93,6 @@ class StatusValidator:
         status of another session is rejected, foreign_session, until the bound one
         has been silent this long, s of the receiver's clock; then the new session is
         a restarted robot). None: no binding."""
-        from dreamer_drake.hardware.session import SessionBinding
         self._limits = order
         self._order = StatusOrder(order)
         self._check = check
@@ -102,7 +109,6 @@ class StatusValidator:
         """(MessageError or None, rebound) of the session binding."""
         if self.binding is None:
             return None, False
-        from dreamer_drake.hardware.session import session_of
         err, rebound = self.binding.Check(session_of(data), now)
         if rebound:
             self._order = StatusOrder(self._limits)  # a new robot: its numbering
@@ -141,7 +147,6 @@ class StatusValidator:
                 if err is not None:
                     return err, False
                 if self.binding is not None:
-                    from dreamer_drake.hardware.session import session_of
                     self.binding.Accepted(session_of(data), now)
                 return None, restarted or rebound
         except Exception as e:  # nothing raises out of a receiver
@@ -195,7 +200,6 @@ class CommandGate:
         if not (timeout > 0 and period > 0):
             raise ValueError(f"CommandGate: timeout and period must be > 0, got {timeout}, "
                              f"{period}")
-        import multiprocessing
         self.timeout = float(timeout)
         self.period = float(period)
         self._url = lcm_url
@@ -243,9 +247,7 @@ class CommandGate:
     def _Wire(self, data: bytes) -> None:
         if self._publish_fn is not None:
             return self._publish_fn(data)
-        import os
         if self._lcm is None or self._lcm[0] != os.getpid():
-            import lcm as lcm_package
             self._lcm = (os.getpid(), lcm_package.LCM(self._url))
         self._lcm[1].publish(self._channel, data)
 
@@ -280,14 +282,11 @@ class CommandGate:
 
     @staticmethod
     def _DampCommand(utime):
-        from dreamer_drake.hardware.messages import command_from_torques
-        from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
         return command_from_torques(np.zeros(len(ACTUATED_JOINTS)), utime=utime, sequence=0,
                                     status_sequence=-1, mode=MODE_DAMP)
 
     def Publish(self, msg):
         """Publishes a copy of msg (renumbered; DAMP while tripped); returns it."""
-        from dreamer_drake.hardware.messages import command_from_torques
         out = command_from_torques(msg.torque, utime=msg.utime, sequence=0,
                                    status_sequence=msg.status_sequence, mode=msg.mode)
         if not np.all(np.isfinite(np.asarray(out.torque, float))):
@@ -362,8 +361,6 @@ class WallWatchdog:
                  channel: str, clock_rate: float = 1.0, clock=time.perf_counter,
                  make_lcm=None):
         """clock_rate: the robot's clock against this machine's (the order checks)."""
-        import multiprocessing
-        from dreamer_drake.hardware.messages import REJECT_REASONS
         self.gate = gate
         self._make_lcm = make_lcm
         self.validator = validator
@@ -414,14 +411,12 @@ class WallWatchdog:
         """The loop (until Stop)."""
         try:
             if self._make_lcm is None:
-                import lcm as lcm_package
                 lc = lcm_package.LCM(self.url)
             else:
                 lc = self._make_lcm(self.url)
             sub = lc.subscribe(self.channel, lambda ch, data: self.OnStatus(data))
             if hasattr(sub, "set_queue_capacity"):
                 sub.set_queue_capacity(1000)
-            import os
             while not self._stop.is_set():
                 if self._parent is not None and os.getppid() != self._parent:
                     break  # the controller is gone: nothing to guard
@@ -442,8 +437,6 @@ class WallWatchdog:
             self._runner = threading.Thread(target=self.Run, name="wall-watchdog",
                                             daemon=True)
         else:
-            import multiprocessing
-            import os
             self._parent = os.getpid()
             self._runner = multiprocessing.get_context("spawn").Process(
                 target=_process_main, args=(self,), name="wall-watchdog", daemon=True)
@@ -463,9 +456,6 @@ def _process_main(dog: WallWatchdog) -> None:
     this process after its last DAMP), so they are ignored here; it ends with the
     controller, however that ends (killed: the kernel kills it, PR_SET_PDEATHSIG, and
     its loop checks its parent)."""
-    import ctypes
-    import os
-    import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:

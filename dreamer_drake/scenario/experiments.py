@@ -12,6 +12,10 @@ import multiprocessing
 from pathlib import Path
 import platform
 
+from dreamer_drake.scenario.plots import plot_run
+from dreamer_drake.scenario.run import run
+from dreamer_drake.scenario.scenario import load_scenario
+
 DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 # The results table's scenarios, in its order.
 EXPERIMENTS = ("hand_rectangle", "balance_tilt", "balance_tilt_no_com", "posture_stability",
@@ -26,9 +30,6 @@ SUMMARY = ("fell", "fell_time_s", "com_error_max_m", "hand_error_rms_m", "hand_e
 def run_experiment(name: str, outdir: str, duration=None) -> dict:
     """Runs diagrams/<name>.yaml (for `duration` s, default the file's), writes
     <outdir>/<name>.json and .png; returns the metrics."""
-    from dreamer_drake.scenario.plots import plot_run
-    from dreamer_drake.scenario.run import run
-    from dreamer_drake.scenario.scenario import load_scenario
     scenario = load_scenario(DIAGRAMS / f"{name}.yaml")
     result = run(scenario=scenario, duration=duration, progress=False)
     out = Path(outdir)

@@ -7,6 +7,7 @@ from pydrake.geometry import Cylinder, Rgba, Sphere
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from dreamer_drake.constraints import MakeDreamerConstraints
 from dreamer_drake.scenario.metrics_probe import SIGNAL
 
 
@@ -53,7 +54,6 @@ class SupportTriangle(LeafSystem):
 
     def __init__(self, meshcat, model, period=0.05):
         super().__init__()
-        from dreamer_drake.constraints import MakeDreamerConstraints
         self._meshcat, self._model = meshcat, model
         self._ctx = model.plant.CreateDefaultContext()
         self._cs = MakeDreamerConstraints(model)

@@ -3,6 +3,8 @@
 # The Figure API (no pyplot): no GUI backend is needed, and the importing process's
 # backend is left alone (matplotlib.use("Agg") here switched a notebook's inline
 # backend off).
+import io
+
 from matplotlib.figure import Figure
 import numpy as np
 
@@ -15,7 +17,6 @@ class RunFigure(Figure):
     needed: IPython displays any object with _repr_png_)."""
 
     def _repr_png_(self) -> bytes:
-        import io
         buffer = io.BytesIO()
         self.savefig(buffer, format="png", dpi=80)
         return buffer.getvalue()

@@ -12,17 +12,19 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
-from dreamer_drake.system.controller_system import ControllerSystem
 from dreamer_drake.controller.paper_skills import builtin_skills
 from dreamer_drake.model import ControlModel
 from dreamer_drake.model.simulated_plant import SimulatedPlantConfig
+from dreamer_drake.model.terrain import Terrain
 from dreamer_drake.robot.simulated_robot import SimulatedRobot
 from dreamer_drake.scenario.disturbances import Disturbances
+from dreamer_drake.scenario.meshcat_overlay import AddMeshcatOverlay
 from dreamer_drake.scenario.metrics import compute_metrics
 from dreamer_drake.scenario.metrics_probe import SIGNAL, AddMetricsProbe
 from dreamer_drake.scenario.report import Progress
 from dreamer_drake.skills.operator_events import OperatorEventSource
 from dreamer_drake.skills.skill_config import make_skill
+from dreamer_drake.system.controller_system import ControllerSystem
 
 FALL_TILT_DEG = 45.0
 
@@ -155,7 +157,6 @@ def terrain_map_for(scenario, terrain=None):
     if not scenario.estimator_terrain_map or scenario.terrain.kind == "tilt":
         return None
     if terrain is None:
-        from dreamer_drake.model.terrain import Terrain
         terrain = Terrain(scenario.terrain)
     return terrain
 
@@ -196,7 +197,6 @@ def build(scenario, meshcat=None):
                     robot.GetInputPort("motor_torques"))
     parts = AddScenarioSystems(builder, scenario, robot, controller, model, skills, meshcat)
     if meshcat is not None:
-        from dreamer_drake.scenario.meshcat_overlay import AddMeshcatOverlay
         MeshcatVisualizer.AddToBuilder(builder, robot.GetOutputPort("query_object"), meshcat,
                                        MeshcatVisualizerParams(role=Role.kIllustration))
         ContactVisualizer.AddToBuilder(builder, robot.GetOutputPort("contact_results"),

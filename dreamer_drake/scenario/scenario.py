@@ -12,7 +12,7 @@ import typing
 
 import yaml
 
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from dreamer_drake.model.model_error import ModelErrorConfig
@@ -310,8 +310,6 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     """`--set key=value` overrides, e.g. terrain.slope_deg=16, duration=5 or
     disturbances.pushes[0].duration=0.3 (an item of a list by its index); the value is
     parsed as YAML and the whole scenario is re-validated."""
-    import yaml
-    from pydrake.common.yaml import yaml_dump_typed
     data = yaml.safe_load(yaml_dump_typed(scenario))
     for item in overrides:
         if "=" not in item:

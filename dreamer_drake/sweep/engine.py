@@ -16,9 +16,13 @@ from pathlib import Path
 import sys
 import time
 
+import dask
+from dask.distributed import Client, LocalCluster, as_completed
+
 from dreamer_drake.sweep.report import format_table, write_reports
-from dreamer_drake.sweep.runs import RunsFile, header_for
+from dreamer_drake.sweep.runs import RunsFile, header_for, read_rows
 from dreamer_drake.sweep.spec import RESULT_METRICS, SweepError
+from dreamer_drake.sweep.task import run_task
 
 ALLOWED_FAILURES = 3  # worker deaths a run may cause before it is recorded as an error
 
@@ -108,8 +112,6 @@ def _check_out_dir(sweep, out: Path, resume: bool) -> None:
 def local_cluster(workers: int, allowed_failures: int = ALLOWED_FAILURES):
     """A LocalCluster of `workers` processes, one thread each (and one BLAS thread:
     Dask's worker environment sets OMP/OPENBLAS/MKL_NUM_THREADS=1, task.py the rest)."""
-    import dask
-    from dask.distributed import LocalCluster
     dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures})
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                         dashboard_address=None, silence_logs=logging.ERROR)
@@ -121,7 +123,6 @@ def run_sweep(sweep, out, *, client=None, workers: int = 2, scheduler: str | Non
     """Runs the sweep's runs not yet in OUT/runs.csv (all of them, or the first
     max_runs), on `client`, else on the cluster at `scheduler`, else on a LocalCluster
     of `workers` processes; then writes OUT/summary.json and OUT/envelope.png."""
-    from dask.distributed import Client, as_completed
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _check_out_dir(sweep, out, resume)
@@ -145,7 +146,6 @@ def run_sweep(sweep, out, *, client=None, workers: int = 2, scheduler: str | Non
                     cluster = local_cluster(workers, allowed_failures)
                     own_client = Client(cluster)
                 client = own_client
-            from dreamer_drake.sweep.task import run_task
             by_key = {}
             for run in pending:
                 f = client.submit(run_task, run.id, run.scenario_yaml, key=f"run-{run.id}",
@@ -182,7 +182,6 @@ def run_sweep(sweep, out, *, client=None, workers: int = 2, scheduler: str | Non
         if cluster is not None:
             cluster.close()
         progress.close()
-    from dreamer_drake.sweep.runs import read_rows
     rows = [r for r in read_rows(out / "runs.csv") if r["id"] in {x.id for x in sweep.runs}]
     summary = write_reports(sweep, rows, out)
     return Outcome(len(sweep.runs), done_before, len(pending), written, dropped,

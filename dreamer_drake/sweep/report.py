@@ -135,9 +135,9 @@ def plot_envelope(sweep, rows, path) -> None:
     """Left: the pass rate over the two heatmap parameters (k/n per cell, falls marked
     with a red x and their count). Right: the chosen metric's distribution, passes and
     failures apart."""
-    import matplotlib
+    import matplotlib  # lazy: the Agg backend is chosen when a file is written, not on import
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after the backend is chosen
     params = {p.key: p for p in sweep.parameters}
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5))
     ok = [r for r in rows if r["status"] == "ok"]

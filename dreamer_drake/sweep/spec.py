@@ -12,9 +12,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 import yaml
 
-from dreamer_drake.scenario.scenario import METRIC_NAMES, Scenario, apply_overrides, load_scenario
+from dreamer_drake.scenario.run import make_skills
+from dreamer_drake.scenario.scenario import (
+    METRIC_NAMES, Scenario, apply_overrides, load_scenario)
 from dreamer_drake.sweep.expressions import Expression, ExpressionError
 
 # The metrics a run records and a pass rule may name: the scenario's scalar metrics
@@ -219,8 +222,6 @@ def _load(path: Path, data) -> Sweep:
 
 
 def _expand(sweep: Sweep, base: Scenario) -> None:
-    from pydrake.common.yaml import yaml_dump_typed
-    from dreamer_drake.scenario.run import make_skills
     grid = [p for p in sweep.parameters if p.kind == "values"]
     randoms = [p for p in sweep.parameters if p.kind in RANDOM]
     rng = np.random.default_rng(sweep.seed)

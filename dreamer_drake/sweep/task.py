@@ -6,6 +6,12 @@ import os
 import socket
 import time
 
+from pydrake.common.yaml import yaml_load_typed
+
+from dreamer_drake.hardware.realtime import limit_blas_threads
+from dreamer_drake.scenario.run import run
+from dreamer_drake.scenario.scenario import Scenario
+
 _BLAS_LIMITED = False
 
 
@@ -14,7 +20,6 @@ def _one_blas_thread():
     # pool slows these small matrices several times over and starves the other workers.
     global _BLAS_LIMITED
     if not _BLAS_LIMITED:
-        from dreamer_drake.hardware.realtime import limit_blas_threads
         limit_blas_threads(1)
         _BLAS_LIMITED = True
 
@@ -30,9 +35,6 @@ def run_task(run_id: str, scenario_yaml: str) -> dict:
     t0 = time.perf_counter()
     out = {"id": run_id, "worker": worker_name(), "metrics": {}, "error": None}
     try:
-        from pydrake.common.yaml import yaml_load_typed
-        from dreamer_drake.scenario.run import run
-        from dreamer_drake.scenario.scenario import Scenario
         scenario = yaml_load_typed(schema=Scenario, data=scenario_yaml)
         scenario.Validate()
         out["metrics"] = run(scenario=scenario, progress=False).metrics
