@@ -114,7 +114,7 @@ def _qp_solver_figures(model, n_states):
     Clarabel on the same problems in one run, alternating: the problems the
     slope_16deg.yaml controller options build on states in range where the
     hierarchy's torque breaks a bound."""
-    scenario = load_scenario(Path(__file__).resolve().parents[1] / "diagrams" /
+    scenario = load_scenario(Path(__file__).resolve().parents[2] / "diagrams" /
                              "slope_16deg.yaml")
     skill = make_skills(scenario)["kinesthetic_steep"]
     control = WholeBodyControl(model, inequality_qp=scenario.inequality_qp,
@@ -295,7 +295,7 @@ def scenario_figures(seconds: float = 2.0, meshcat: bool = True, names=None) -> 
     mc = None
     if meshcat:
         mc = Meshcat()
-    for path in sorted((Path(__file__).resolve().parents[1] / "diagrams").glob("*.yaml")):
+    for path in sorted((Path(__file__).resolve().parents[2] / "diagrams").glob("*.yaml")):
         if names and path.stem not in names:
             continue
         scenario = load_scenario(path)
