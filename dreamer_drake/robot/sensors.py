@@ -150,7 +150,10 @@ class SensorSampler(LeafSystem):
         # First-order low-pass y += alpha (x - y) at the sample rate.
         self._alpha = 1.0 if c.imu_bandwidth_hz <= 0 else \
             1.0 - math.exp(-2 * math.pi * c.imu_bandwidth_hz * self._period)
-        self._block = (None, None)  # (block index, noise samples): a pure cache
+        self._block = (None, None)  # (block index, scaled noise samples): a pure cache
+        self._no_noise = np.zeros(_NOISE_WIDTH)
+        self._no_noise.flags.writeable = False
+        self._motor_enable = np.asarray(c.motor_enable, float)
         self._x_in = self.DeclareVectorInputPort(
             "plant_state", sim_indices.nq + sim_indices.nv)
         self._gyro_in = self.DeclareVectorInputPort("gyro", 3)
@@ -163,6 +166,7 @@ class SensorSampler(LeafSystem):
         self._prev = slice(self._n, self._n + _N_ENC)
         self._imu = slice(self._n + _N_ENC, self._n + _N_ENC + 6)
         self._state_size = self._n + _N_ENC + 6 + 1
+        self._out = np.empty(self._state_size)  # _Measure's work buffer
         self._state = self.DeclareDiscreteState(self._state_size)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._Sample)
         self.DeclareInitializationDiscreteUpdateEvent(self._Initialize)
@@ -170,40 +174,58 @@ class SensorSampler(LeafSystem):
                                      prerequisites_of_calc={self.xd_ticket()})
 
     def _noise(self, k: int) -> np.ndarray:
+        """Sample k's noise (a row of a block drawn once per _NOISE_BLOCK samples;
+        read-only)."""
         if not self._any_noise:
-            return np.zeros(_NOISE_WIDTH)
+            return self._no_noise
         block, i = divmod(max(k, 0), _NOISE_BLOCK)
         if self._block[0] != block:
             gen = np.random.Generator(np.random.Philox(key=int(self.config.seed),
                                                        counter=block))
-            self._block = (block, gen.standard_normal((_NOISE_BLOCK, _NOISE_WIDTH)))
-        return self._block[1][i] * self._std
+            self._block = (block, gen.standard_normal((_NOISE_BLOCK, _NOISE_WIDTH)) * self._std)
+        return self._block[1][i]
 
     def _Measure(self, context, held) -> np.ndarray:
         """The next state from the plant's outputs (held: the current state, None at
-        initialization)."""
+        initialization). Returns a work buffer of this system, overwritten by the next
+        call (the caller copies it into the state)."""
         k = int(round(context.get_time() / self._period))
         x = self._x_in.Eval(context)
         w = self._noise(k)
-        q = x[self._q_idx] + self._encoder_bias
-        q_meas = np.round(q / self._res) * self._res if self._res > 0 else q.copy()
-        if self._fd:
-            qd = np.zeros(_N_ENC) if held is None else (q_meas - held[self._prev]) / self._period
-        else:
-            qd = x[self._v_idx] + w[6:6 + _N_ENC]
-        imu = np.concatenate([self._gyro_in.Eval(context), self._accel_in.Eval(context)])
-        if held is not None:
-            imu = held[self._imu] + self._alpha * (imu - held[self._imu])
         L = SENSOR_BUNDLE
-        out = np.empty(self._state_size)
-        out[L.encoder_positions] = q_meas
-        out[L.encoder_velocities] = qd
-        out[L.measured_torques] = self._tau_in.Eval(context) + w[6 + _N_ENC:]
-        out[L.gyro] = imu[:3] + self._gyro_bias + w[0:3]
-        out[L.accelerometer] = imu[3:] + self._accel_bias + w[3:6]
-        out[L.motor_enable] = self.config.motor_enable
-        out[self._prev] = q_meas
-        out[self._imu] = imu
+        out = self._out
+        q = out[self._prev]  # the quantized positions, also held for finite differences
+        np.add(x[self._q_idx], self._encoder_bias, out=q)
+        if self._res > 0:
+            np.divide(q, self._res, out=q)
+            np.round(q, out=q)
+            np.multiply(q, self._res, out=q)
+        qd = out[L.encoder_velocities]
+        if self._fd:
+            if held is None:
+                qd[:] = 0.0
+            else:
+                np.subtract(q, held[self._prev], out=qd)
+                np.divide(qd, self._period, out=qd)
+        else:
+            np.add(x[self._v_idx], w[6:6 + _N_ENC], out=qd)
+        out[L.encoder_positions] = q
+        imu = out[self._imu]  # the low-pass state (no bias or noise)
+        imu[:3] = self._gyro_in.Eval(context)
+        imu[3:] = self._accel_in.Eval(context)
+        if held is not None:
+            before = held[self._imu]
+            imu -= before
+            imu *= self._alpha
+            imu += before
+        np.add(self._tau_in.Eval(context), w[6 + _N_ENC:], out=out[L.measured_torques])
+        g = out[L.gyro]
+        np.add(imu[:3], self._gyro_bias, out=g)
+        g += w[0:3]
+        a = out[L.accelerometer]
+        np.add(imu[3:], self._accel_bias, out=a)
+        a += w[3:6]
+        out[L.motor_enable] = self._motor_enable
         out[-1] = k
         return out
 

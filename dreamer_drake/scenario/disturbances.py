@@ -79,6 +79,21 @@ def _min_jerk_path(W) -> PiecewisePolynomial:
     return PiecewisePolynomial(polys, list(breaks))
 
 
+class _Held:
+    """A read-only array in abstract state: a new one replaces it, none is modified,
+    so Drake's copies of the state share it (__deepcopy__ returns it)."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value):
+        v = np.array(value, float)
+        v.flags.writeable = False
+        self.value = v
+
+    def __deepcopy__(self, memo):
+        return self
+
+
 class Disturbances(LeafSystem):
     def __init__(self, sim, config: DisturbancesConfig):
         super().__init__()
@@ -118,12 +133,15 @@ class Disturbances(LeafSystem):
             self._path_rate = self._path.derivative(1)
             self._path_end = W[-1, 0]
         self._x = self.DeclareVectorInputPort("plant_state", sim.plant.num_multibody_states())
-        self._anchor = self.DeclareAbstractState(AbstractValue.Make(np.full(3, np.nan)))
+        self._anchor = self.DeclareAbstractState(AbstractValue.Make(_Held(np.full(3, np.nan))))
         if not person.max_lead > 0:
             raise ValueError(f"disturbances.person.max_lead: {person.max_lead} must be > 0")
         # The path's own time (it lags the clock while the person waits) and the time
         # it was last updated.
-        self._path_clock = self.DeclareAbstractState(AbstractValue.Make(np.full(2, np.nan)))
+        self._path_clock = self.DeclareAbstractState(AbstractValue.Make(_Held(np.full(2, np.nan))))
+        # The hand's (p, v) for the last plant state it was computed from (a pure
+        # cache: several outputs and the update ask for it at the same state).
+        self._hand_cache = (None, None)
         if person.enabled:
             self.DeclarePeriodicUnrestrictedUpdateEvent(1e-3, 0.0, self._Latch)
         self.DeclareAbstractOutputPort(
@@ -133,23 +151,32 @@ class Disturbances(LeafSystem):
         self.DeclareVectorOutputPort("person_target", 3, self._CalcTarget)
 
     def _hand(self, context):
-        self._plant.SetPositionsAndVelocities(self._ctx, self._x.Eval(context))
+        """(position, velocity) of the hand point in world (read-only arrays)."""
+        x = self._x.Eval(context)
+        x_cached, pv = self._hand_cache
+        if x_cached is not None and np.array_equal(x, x_cached):
+            return pv
+        self._plant.SetPositionsAndVelocities(self._ctx, x)
         p = self._plant.CalcPointsPositions(self._ctx, self._hand_frame, np.zeros(3),
                                             self._plant.world_frame()).reshape(3)
         V = self._plant.EvalBodySpatialVelocityInWorld(self._ctx, self._hand_body)
         X = self._plant.EvalBodyPoseInWorld(self._ctx, self._hand_body)
         v = V.translational() + np.cross(V.rotational(), p - X.translation())
+        p.flags.writeable = False
+        v.flags.writeable = False
+        self._hand_cache = (np.array(x), (p, v))
         return p, v
 
     def _Latch(self, context, state):
         t = context.get_time()
-        anchor = context.get_abstract_state(self._anchor).get_value()
+        anchor = context.get_abstract_state(self._anchor).get_value().value
         if np.isnan(anchor[0]) and t >= self._config.person.start_time:
-            state.get_mutable_abstract_state(self._anchor).set_value(self._hand(context)[0])
+            state.get_mutable_abstract_state(self._anchor).set_value(
+                _Held(self._hand(context)[0]))
         if self._path is None:
             return
         state.get_mutable_abstract_state(self._path_clock).set_value(
-            np.array([self._clock(context), t]))
+            _Held((self._clock(context), t)))
 
     def _clock(self, context):
         """The path's time now: the clock's before the path starts, then advancing at
@@ -157,7 +184,7 @@ class Disturbances(LeafSystem):
         t = context.get_time()
         if not np.isfinite(self._config.person.max_lead):
             return t  # exactly the clock (a sum of steps would differ by rounding)
-        clock, t_update = context.get_abstract_state(self._path_clock).get_value()
+        clock, t_update = context.get_abstract_state(self._path_clock).get_value().value
         if np.isnan(clock) or clock < self._path.start_time():
             return t
         return clock + (t - t_update) * self._pace(context, clock)
@@ -166,7 +193,7 @@ class Disturbances(LeafSystem):
         """The path's rate (0..1): 1 while the target leads the hand by up to half of
         max_lead, falling linearly to 0 at max_lead."""
         lead_max = self._config.person.max_lead
-        anchor = context.get_abstract_state(self._anchor).get_value()
+        anchor = context.get_abstract_state(self._anchor).get_value().value
         if not np.isfinite(lead_max) or np.isnan(anchor[0]):
             return 1.0
         # The lead is along the segment the target is on: a hand ahead of the target
@@ -188,7 +215,7 @@ class Disturbances(LeafSystem):
     def _target(self, context):
         """(position, velocity) of the person's target, None before it is set."""
         person = self._config.person
-        anchor = context.get_abstract_state(self._anchor).get_value()
+        anchor = context.get_abstract_state(self._anchor).get_value().value
         if not person.enabled or np.isnan(anchor[0]):
             return None
         if self._path is None:

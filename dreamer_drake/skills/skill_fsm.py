@@ -20,6 +20,7 @@ The safe skill (default `safe`) holds the posture stiffly and damps the base; it
 CoM task, so it cannot fight a fall with big upper-body motions.
 """
 
+import copy
 from dataclasses import dataclass, field, replace
 import math
 
@@ -200,9 +201,14 @@ class SkillFSM(LeafSystem):
         return s
 
     def _CalcSkill(self, context, output):
+        """The active skill itself (not a copy: readers must not modify it), or, while
+        the base is not enabled, a shallow copy of it with its base motors off."""
         s = context.get_abstract_state(self._state).get_value()
         skill = self.skills[s.active(self.safety)]
-        output.set_value(replace(skill, base_enabled=skill.base_enabled and s.base_enabled))
+        if skill.base_enabled and not s.base_enabled:
+            skill = copy.copy(skill)
+            skill.base_enabled = False
+        output.set_value(skill)
 
     # ------------------------------------------------------------------------------
     def Parameters(self) -> dict:
