@@ -330,7 +330,7 @@ def test_ports_and_parameters(model):
 
 
 def test_benchmark_function_keys():
-    from dreamer_drake.estimator import benchmark_estimator
+    from dreamer_drake.benchmarks.estimator import benchmark_estimator
     r = benchmark_estimator(300)
     assert r["estimator_ticks"] == 300
     assert 0 < r["estimator_tick_median_us"] <= r["estimator_tick_p99_us"]
@@ -348,7 +348,7 @@ def test_config_loads_from_yaml():
 
 def test_in_the_controller_system(model):
     """The controller system builds its estimator with (model, config, initial_pose)."""
-    from dreamer_drake.controller.controller_system import ControllerSystem
+    from dreamer_drake.system.controller_system import ControllerSystem
     from dreamer_drake.controller.paper_skills import builtin_skills
     cs = ControllerSystem(model, builtin_skills(), state_source="estimator",
                           initial_pose=(0.1, 0.2, 0.3))
