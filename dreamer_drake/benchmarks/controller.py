@@ -420,8 +420,6 @@ def _pydrake_share(model, skill, states, ticks) -> float:
 def slope_16deg_controller_options() -> dict:
     """The controller options of diagrams/slope_16deg.yaml (inequality QP, hand force
     observer), as WholeBodyControl keyword arguments."""
-    from dreamer_drake.scenario.scenario import load_scenario
-    from pathlib import Path
     scenario = load_scenario(Path(__file__).resolve().parents[1] / "diagrams" / "slope_16deg.yaml")
     return dict(inequality_qp=scenario.inequality_qp,
                 hand_force_observer=scenario.hand_force_observer)
