@@ -115,8 +115,7 @@ def _qp_solver_figures(model, n_states):
     Clarabel on the same problems in one run, alternating: the problems the
     slope_16deg.yaml controller options build on states in range where the
     hierarchy's torque breaks a bound."""
-    scenario = load_scenario(Path(__file__).resolve().parents[2] / "diagrams" /
-                             "slope_16deg.yaml")
+    scenario = _slope_16deg_scenario()
     skill = make_skills(scenario)["kinesthetic_steep"]
     control = WholeBodyControl(model, inequality_qp=scenario.inequality_qp,
                                hand_force_observer=scenario.hand_force_observer)
@@ -417,10 +416,14 @@ def _pydrake_share(model, skill, states, ticks) -> float:
     return timed.seconds / total
 
 
+def _slope_16deg_scenario():
+    return load_scenario(Path(__file__).resolve().parents[2] / "diagrams" / "slope_16deg.yaml")
+
+
 def slope_16deg_controller_options() -> dict:
     """The controller options of diagrams/slope_16deg.yaml (inequality QP, hand force
     observer), as WholeBodyControl keyword arguments."""
-    scenario = load_scenario(Path(__file__).resolve().parents[1] / "diagrams" / "slope_16deg.yaml")
+    scenario = _slope_16deg_scenario()
     return dict(inequality_qp=scenario.inequality_qp,
                 hand_force_observer=scenario.hand_force_observer)
 
