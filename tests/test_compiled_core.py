@@ -315,3 +315,14 @@ def test_motor_switches_and_traction(model, base, upper, slip):
     skill = paper_skill()
     skill.base_enabled, skill.upper_body_enabled = base, upper
     _compare(model, skill, _random_states(model, N_STATES // 8, 12), slip_damping=slip)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "reference"])
+def test_scenario_selects_the_backend(model, backend):
+    """A scenario's `backend` reaches both the controller and the estimator."""
+    from dreamer_drake.scenario.run import make_controller, make_skills
+    from dreamer_drake.scenario.scenario import Scenario
+    scenario = Scenario(backend=backend)
+    system = make_controller(scenario, model, make_skills(scenario))
+    assert system.controller.control.backend == backend
+    assert system.estimator.core.backend == backend

@@ -172,7 +172,7 @@ def make_controller(scenario, model, skills, terrain_map=None) -> ControllerSyst
         terrain_map=terrain_map, joint_limit_guard=scenario.joint_limit_guard,
         joint_limits=scenario.joint_limits, contact_forces=scenario.contact_forces,
         torque_limits=scenario.torque_limits, inequality_qp=scenario.inequality_qp,
-        hand_force_observer=scenario.hand_force_observer,
+        hand_force_observer=scenario.hand_force_observer, backend=scenario.backend,
         upper_body_enabled=scenario.upper_body_enabled, base_enabled=scenario.base_enabled,
         initial_pose=(pose.x, pose.y, math.radians(pose.yaw_deg)))
 

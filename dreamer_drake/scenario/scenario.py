@@ -23,6 +23,7 @@ from dreamer_drake.controller.joint_limit_guard import JointLimitGuardConfig
 from dreamer_drake.controller.contact_force_level import ContactForceLevelConfig
 from dreamer_drake.controller.joint_limit_level import JointLimitLevelConfig
 from dreamer_drake.controller.inequality_qp import InequalityQpConfig
+from dreamer_drake.dynamics.constrained_dynamics import BACKENDS
 from dreamer_drake.controller.torque_limit_level import TorqueLimitLevelConfig
 from dreamer_drake.dynamics.hand_force_observer import HandForceObserverConfig
 from dreamer_drake.errors import did_you_mean, with_suggestion
@@ -59,6 +60,10 @@ class Scenario:
     duration: float = 10.0
     # Controller period (s): the whole-body controller, state machine and estimator.
     controller_period: float = 0.001
+    # The implementation of the controller's and the estimator's ticks: "compiled" (the
+    # C++ core) or "reference" (the numpy code it is tested against; slower, same
+    # torques and estimates to rounding).
+    backend: str = "compiled"
     # Where the controller's state comes from: "estimator" (sensors) or "true_state".
     state_source: str = "estimator"
     # The simulated plant: Drake's settings (SAP, 1 ms), the omni rollers, the terrain.
@@ -129,6 +134,9 @@ class Scenario:
         if not (1e-4 <= self.controller_period <= 0.05):
             raise ValueError(f"{where}.controller_period: {self.controller_period} s is out of "
                              "range [0.0001, 0.05] s")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"{where}.backend: '{self.backend}' unknown, allowed "
+                             f"{list(BACKENDS)}")
         if self.state_source not in ("estimator", "true_state"):
             raise ValueError(f"{where}.state_source: '{self.state_source}' unknown, allowed "
                              "['estimator', 'true_state']")

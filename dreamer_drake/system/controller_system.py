@@ -31,7 +31,7 @@ class ControllerSystem(Diagram):
                  estimator_config=None, upper_body_enabled=False, base_enabled=False,
                  initial_pose=None, terrain_map=None, joint_limit_guard=None,
                  joint_limits=None, contact_forces=None, torque_limits=None, inequality_qp=None,
-                 hand_force_observer=None):
+                 hand_force_observer=None, backend="compiled"):
         super().__init__()
         if state_source not in STATE_SOURCES:
             raise ValueError(f"state_source '{state_source}' unknown, allowed {list(STATE_SOURCES)}")
@@ -45,7 +45,8 @@ class ControllerSystem(Diagram):
                                                contact_forces=contact_forces,
                                                torque_limits=torque_limits,
                                                inequality_qp=inequality_qp,
-                                               hand_force_observer=hand_force_observer))
+                                               hand_force_observer=hand_force_observer,
+                                               backend=backend))
         self.fsm = b.AddNamedSystem("skill_fsm", SkillFSM(
             skills, initial_skill=initial_skill, period=period, safety=safety,
             upper_body_enabled=upper_body_enabled, base_enabled=base_enabled, nq=model.nq))
@@ -53,7 +54,7 @@ class ControllerSystem(Diagram):
         if state_source == "estimator":
             self.estimator = b.AddNamedSystem("estimator", Estimator(
                 model, config=estimator_config, initial_pose=initial_pose,
-                terrain=terrain_map))
+                terrain=terrain_map, backend=backend))
             est = self.estimator
             b.ExportInput(est.GetInputPort("sensor_bundle"), "sensor_bundle")
             state_port = est.GetOutputPort("estimated_state")
