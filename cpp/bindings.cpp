@@ -252,7 +252,7 @@ nb::tuple Finish(const dreamer::TickFinishConfig& config, const VecRef& q, const
 }  // namespace
 
 NB_MODULE(_core, m) {
-  m.doc() = "The compiled whole-body control core (docs/design.md, 'The compiled core').";
+  m.doc() = "The compiled whole-body control core (docs/design.md section 4.1).";
   BindEstimator(m);
 
   nb::class_<dreamer::ProjectorHistory>(m, "ProjectorHistory")

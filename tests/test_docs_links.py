@@ -73,13 +73,7 @@ def test_readme_is_a_users_page():
 # remove them from this set as they drop their last such reference (FIELDS.md is
 # generated from the estimator's and the controller's config comments). A file here
 # that no longer has one is not an error, so their work does not wait on this test.
-PENDING = {
-    "dreamer_drake/controller/contact_force_level.py",
-    "dreamer_drake/controller/inequality_qp.py",
-    "dreamer_drake/controller/joint_limit_guard.py",
-    "dreamer_drake/controller/joint_limit_level.py",
-    "diagrams/FIELDS.md",
-}
+PENDING = set()
 HISTORY = re.compile(r"\b(sess" r"ions?|iss" r"ues?)[\s#-]+\d+", re.I)
 
 

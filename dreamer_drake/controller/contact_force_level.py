@@ -6,7 +6,7 @@ as a top level with a per-tick active set, like the joint position limits
 Why: the constrained dynamics (dynamics/constrained_dynamics.py) take each wheel's
 normal constraint as bilateral, so the model lets the ground pull on a wheel. At the
 kink of the 16 deg ramp it did: the model's front wheel had up to 460 N of adhesion
-where the plant's pressed 170-390 N (session 10, README.md). The hierarchy then planned
+where the plant's pressed 170-390 N (docs/experiments.md, "Slope climbing at 16 deg"). The hierarchy then planned
 a motion that only a ramp pulling on the wheel gives, and in the plant the base stopped.
 
 The force. lambda_c is affine in the motor torques (ConstrainedDynamics.constraint_force_map),
@@ -48,11 +48,12 @@ from dreamer_drake.model.robot_indices import WHEEL_JOINTS
 
 @dataclass
 class ContactForceLevelConfig:
-    # On or off (off by default; README.md has what it measured).
+    # On or off (off by default; docs/experiments.md, "Options no scenario turns on",
+    # has what it measured).
     enabled: bool = False
     # The least compression each wheel's normal force is held at (N). The model's
     # wheel loads differ from the plant's by up to ~100 N where both have all wheels
-    # down (session 10), so a margin above zero keeps the plant's wheels down too.
+    # down, so a margin above zero keeps the plant's wheels down too.
     min_normal_force: float = 50.0
     # The friction coefficient that bounds each wheel's traction (abs(F_i) <= friction
     # x N_i); take it under the terrain's, the model knows neither the rollers' slip

@@ -71,7 +71,8 @@ SOLVERS = ("daqp", "clarabel")
 
 @dataclass
 class InequalityQpConfig:
-    # On or off (off by default; README.md has what it measured).
+    # On or off (off by default; docs/experiments.md, "Options no scenario turns on",
+    # has what it measured).
     enabled: bool = False
     # Each wheel's least load (N); 0 keeps the wheels from pulling on the ground only.
     min_normal_force: float = 50.0

@@ -31,8 +31,8 @@ class JointLimitGuardConfig:
     # run (true state), the robot fell at 45.8 s with it and climbed without (CoM
     # error 2.4 cm). Turn it on where a task can drive a joint into its stop fast
     # (upper_body_compliance.yaml) and where the balance leans into the stops on a
-    # moving platform (balance_tilt*.yaml; at +-11 deg, session 6: a fall at 29.1 s
-    # of 40 without it).
+    # moving platform (balance_tilt*.yaml: at +-11 deg it falls without it;
+    # docs/experiments.md).
     enabled: bool = False
     # Width of the zone before each position limit where the guard acts (rad).
     margin: float = 0.1

@@ -27,8 +27,7 @@ joint's acceleration at the bound in a level above all the skill's levels, and r
 hierarchy again (the tasks are then realised by the other joints, in the null space of
 the saturated ones); repeat until no joint is past its bound or `max_passes` is reached.
 The active set starts empty every tick, so a joint is released the tick its tasks no
-longer push it to the limit (an active set carried from tick to tick chattered:
-measured in session 4).
+longer push it to the limit (an active set carried from tick to tick chatters).
 
 Limited joints: the waist, the hip (the thorax follows it on the wire, with the same
 range) and the arm; not the wheels (continuous).
@@ -44,7 +43,7 @@ from dreamer_drake.model.robot_indices import UPPER_BODY_JOINTS
 @dataclass
 class JointLimitLevelConfig:
     # On or off (off by default: on the scenarios that lean into their stops, the
-    # tilting platform and the steep climbs, it did not help yet; README.md).
+    # tilting platform and the steep climbs, it did not help yet; docs/experiments.md).
     enabled: bool = False
     # The bound holds each joint this far inside its position limit (rad), so that the
     # plant's hard stop (whose force the model does not know) is not met.

@@ -24,8 +24,8 @@ the higher levels' torques as any level. Its rest points satisfy J*_p phi* S^T e
 Measured and derived (tests/test_posture_convergence.py): when every posture joint is
 a motor joint (Dreamer's waist, hip and arm), J_p UNbar = S and J*_p phi* S^T = M_p, so
 these rest points are those of the weighted law (U_r^T eps = 0) and the projection does
-NOT stall above the minimum, contrary to DESIGN.md's expectation; what it does differ
-in is its closed loop, the weighted law's with the gains scaled by the level's inverse
+NOT stall above the minimum, contrary to the paper's section 5 (docs/design.md section
+4); what it does differ in is its closed loop, the weighted law's with the gains scaled by the level's inverse
 inertias, which makes it unstable on the light wrist at the default gains and 1 ms.
 """
 

@@ -28,7 +28,8 @@ from dreamer_drake.model.robot_indices import ACTUATED_JOINTS
 
 @dataclass
 class TorqueLimitLevelConfig:
-    # On or off (off by default; README.md has what it measured).
+    # On or off (off by default; docs/experiments.md, "Options no scenario turns on",
+    # has what it measured).
     enabled: bool = False
     # Hierarchy passes per tick at most (the first without any motor held). A motor
     # still past its limit after the last pass is left to the torque limiter.

@@ -1,5 +1,5 @@
 """Algorithm 1 of Sentis, Petersen and Philippsen (2013): prioritized whole-body
-compliant control under the wheel and wire constraints (DESIGN.md section 4).
+compliant control under the wheel and wire constraints (docs/design.md section 4).
 
 Per tick, with the constrained-dynamics operators (dynamics/constrained_dynamics.py):
 for each level k (task Jacobian J_k, drift a_k = J_k qdd0 + J̇_k v):

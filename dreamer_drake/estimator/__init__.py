@@ -1,5 +1,5 @@
 """The state estimator: IMU orientation filter, constraint-based odometry, terrain
-normals, bad-input handling (DESIGN.md section 5)."""
+normals, bad-input handling (docs/design.md section 5)."""
 
 from dreamer_drake.estimator.estimator import (
     Estimator, EstimatorConfig, EstimatorCore, EstimatorGains, EstimatorStatus,

@@ -1,5 +1,5 @@
 """The state estimator: sensor bundle in; the control model's state (q, v), the per-wheel
-terrain normals and a status out (DESIGN.md section 5).
+terrain normals and a status out (docs/design.md section 5).
 
 Ports
   in   sensor_bundle      46, robot/sensor_bundle.py layout

@@ -1,4 +1,4 @@
-"""Hardware runs over LCM (DESIGN.md section 7): the message types, the hardware
+"""Hardware runs over LCM (docs/design.md section 7): the message types, the hardware
 interface the controller system runs against, the simulated robot behind the same
 channels, the real-time loop and the link monitor."""
 

@@ -1,5 +1,5 @@
 """HardwareInterface: the robot as the controller system sees it over LCM, with the
-same ports as the simulated robot's sensor side (DESIGN.md section 7):
+same ports as the simulated robot's sensor side (docs/design.md section 7):
 
   in   motor_torques   12, ACTUATED_JOINTS order (the controller system's output)
   out  sensor_bundle   46, robot/sensor_bundle.py layout, decoded from the status
