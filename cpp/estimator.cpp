@@ -169,8 +169,8 @@ TickResult Tick::operator()(Eigen::Ref<Vec> s, const Eigen::Ref<const Vec>& bund
   q[m_.q_thorax] = q[m_.q_hip];  // the wire
   v[m_.v_thorax] = v[m_.v_hip];
   const double x0 = pose[0], y0 = pose[1], z0 = pose[2], yaw0 = pose[3];
-  const bool map_tilt = s[L.initialized] < 0.5 && c_.calibrate_accel_bias && map_ &&
-                        map_->IsLevel(x0, y0);
+  const bool map_tilt = s[L.initialized] < 0.5 && c_.calibrate_accel_bias &&
+                        (map_ ? map_->IsLevel(x0, y0) : c_.level_start);
   const bool gated = imu_ok && std::abs(acc.norm() - kGravity) <= gains.accel_gate;
 
   // Start-up: the first pose.

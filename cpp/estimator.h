@@ -57,6 +57,7 @@ struct Config {
   double dt = 1e-3;
   int init_samples = 200;
   bool init_from_accelerometer = true, calibrate_gyro_bias = true, calibrate_accel_bias = true;
+  bool level_start = false;  // without a map: calibrate on level ground
   double yaw_bias_tau = 3.0, yaw_bias_max_rate = 0.05, yaw_bias_max_speed = 0.02;
   double wheel_deflection = 0.0, terrain_position_gain = 0.0, rolling_creep = 0.0;
   double velocity_fusion_gain = 0.0, velocity_fusion_bias_gain = 0.0;

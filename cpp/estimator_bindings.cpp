@@ -30,6 +30,7 @@ est::Config MakeConfig(const nb::dict& d) {
   c.init_from_accelerometer = Get(d, "init_from_accelerometer") != 0;
   c.calibrate_gyro_bias = Get(d, "calibrate_gyro_bias") != 0;
   c.calibrate_accel_bias = Get(d, "calibrate_accel_bias") != 0;
+  c.level_start = Get(d, "level_start") != 0;
   c.yaw_bias_tau = Get(d, "yaw_bias_tau");
   c.yaw_bias_max_rate = Get(d, "yaw_bias_max_rate");
   c.yaw_bias_max_speed = Get(d, "yaw_bias_max_speed");

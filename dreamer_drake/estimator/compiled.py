@@ -20,7 +20,8 @@ _CONFIG_FIELDS = (
     "velocity_fusion_tilt_gate", "imu_frozen_ticks", "gyro_max", "accel_min", "accel_max",
     "encoder_margin", "encoder_floor", "encoder_max_speed", "corner_band",
     "calibration_max_tilt_deg", "terrain_position_step", "terrain_position_min_slope",
-    "terrain_position_max", "terrain_position_search", "terrain_position_search_gate")
+    "terrain_position_max", "terrain_position_search", "terrain_position_search_gate",
+    "level_start")
 _ENCODER_KINDS = ("encoder_nonfinite", "encoder_jump", "encoder_velocity")
 
 
@@ -62,7 +63,7 @@ class CompiledTick:
     def __init__(self, core):
         self.core = core
         L, c = core.layout, core.config
-        layout = [getattr(L, name).start for name in L.FIELDS] + [L.size]
+        layout = [getattr(L, name).start for name in L.COMPILED_FIELDS] + [L.size]
         bundle = [B.encoder_positions.start, B.encoder_velocities.start,
                   B.measured_torques.start, B.gyro.start, B.accelerometer.start]
         idx = core.model.indices

@@ -79,6 +79,37 @@ class EstimatorConfig:
     # 16 deg, measured, which would be taken for bias; on level ground 0.02 deg).
     calibrate_accel_bias: bool = True
     calibration_max_tilt_deg: float = 2.0
+    # Without a map, the same calibration on level ground (calibrate_accel_bias): the
+    # robot is switched on at rest on a level floor (a start-up step on the user's own
+    # floor, the stated assumption), its tilt then level. False: no calibration
+    # without a map.
+    level_start: bool = False
+    # The support geometry without a map (support.py; docs/design.md, "Support
+    # geometry without a map"): each wheel's normal from the base's tilt, the wheels'
+    # kinematics and the base's travel. False: the base's plane under every wheel.
+    support_geometry: bool = True
+    # The base within support_quiet_deg of the reference plane: all wheels on it (the
+    # reference follows the base). Tilted over support_split_deg about the line
+    # through two wheels, while the tilt is explained by the travel (a rise over
+    # travel between support_min_slope_deg and support_max_slope_deg), the third
+    # wheel (or the two) has met another plane; else the plane under all tilted (the
+    # reference follows). support_min_rise (m): a wheel's rise over the others' plane
+    # under it is the wheels' unequal compression, not a new plane (a 0.2 deg tilt of
+    # the base on 16 deg, measured: 1.5 mm). support_travel (m): the travel over which
+    # the rise's line is fitted (older samples forgotten), and past the edge after
+    # which all wheels are on the new plane. support_band (m): the trailing wheels
+    # take the new plane this far before they reach the edge (the fitted edge's error).
+    # support_reference_tau (s): the one plane's reference follows the base's plane
+    # with this time constant (the wheels' compression, a gentle change of slope; a
+    # wheel climbing onto a ramp tilts the base faster).
+    support_reference_tau: float = 3.0
+    support_quiet_deg: float = 0.25
+    support_split_deg: float = 0.4
+    support_min_rise: float = 0.0015
+    support_min_slope_deg: float = 3.0
+    support_max_slope_deg: float = 35.0
+    support_travel: float = 0.05
+    support_band: float = 0.005
     # Gyro bias about gravity tracked while running: low-passed (time constant
     # yaw_bias_tau, s; 0: off; 3 s: the gyro's noise leaves 4e-5 rad/s) difference of the
     # gyro and the wheels' angular velocity (J_c v = 0) along gravity, updated only while
@@ -212,13 +243,20 @@ class EstimatorConfig:
                      "velocity_fusion_gate",
                      "velocity_fusion_max_slip", "velocity_fusion_tilt_gate", "corner_band",
                      "terrain_position_search", "terrain_position_search_gate",
-                     "rolling_creep"):
+                     "rolling_creep", "support_quiet_deg", "support_min_rise",
+                     "support_min_slope_deg", "support_band"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{where}.{name}: must be finite and >= 0, got {value}")
         if self.wheel_deflection > 0.02:
             raise ValueError(f"{where}.wheel_deflection: {self.wheel_deflection} m is not a "
                              "wheel's compression (at most 0.02 m)")
+        if not (self.support_quiet_deg < self.support_split_deg
+                and self.support_min_slope_deg < self.support_max_slope_deg < 90.0
+                and self.support_travel > 0 and self.support_reference_tau > 0):
+            raise ValueError(f"{where}: need support_quiet_deg < support_split_deg, "
+                             "support_min_slope_deg < support_max_slope_deg < 90, "
+                             "support_travel > 0 and support_reference_tau > 0")
         self.gains.Validate(f"{where}.gains")
 
 

@@ -17,6 +17,7 @@ from dreamer_drake.estimator.config import (
     GRAVITY, EstimatorConfig, EstimatorGains, EstimatorStatus)
 from dreamer_drake.estimator.fusion import fused_velocity
 from dreamer_drake.estimator.odometry import WheelKinematics, creep, odometry
+from dreamer_drake.estimator.support import SIZE as SUPPORT_SIZE, SupportGeometry
 from dreamer_drake.estimator.terrain_map import TerrainMapAid, base_plane_normals
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, ENCODER_JOINTS, WHEEL_JOINTS, WIRE
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
@@ -30,14 +31,17 @@ class _Layout:
     FIELDS = ("q", "v", "normals", "bias", "v_odo_prev", "slip_time", "vel_acc_bias",
               "tilt_error_lp", "acc_lp", "acc_f", "acc_bias", "enc_q", "enc_v",
               "enc_since", "imu_last", "imu_repeat", "init_count", "init_acc",
-              "init_gyro", "started", "initialized", "corner_motion")
+              "init_gyro", "started", "initialized", "corner_motion", "support")
+    # The compiled tick's fields: the support block after them is the reference's alone
+    # (support.py, run after either backend's tick).
+    COMPILED_FIELDS = FIELDS[:-1]
 
     def __init__(self, nq, nv, n_enc):
         sizes = dict(q=nq, v=nv, normals=9, bias=3, v_odo_prev=3, slip_time=1,
                      vel_acc_bias=3, tilt_error_lp=1, acc_lp=3, acc_f=3, acc_bias=3,
                      enc_q=n_enc, enc_v=n_enc, enc_since=n_enc, imu_last=6, imu_repeat=1,
                      init_count=1, init_acc=3, init_gyro=3, started=1, initialized=1,
-                     corner_motion=3)
+                     corner_motion=3, support=SUPPORT_SIZE)
         start = 0
         for name in self.FIELDS:
             setattr(self, name, slice(start, start + sizes[name]))
@@ -87,6 +91,12 @@ class EstimatorCore:
         # The map's part (None without a map: the normals are the base's plane).
         self.map = TerrainMapAid(terrain, self.config, self.kinematics.radius) \
             if terrain is not None else None
+        # Without a map: the support geometry from the robot's own senses (support.py),
+        # or the base's plane under every wheel (support_geometry False).
+        self.support = None
+        if terrain is None and self.config.support_geometry:
+            from dreamer_drake.estimator.compiled import wheel_geometry
+            self.support = SupportGeometry(wheel_geometry(self)[0], self.config)
         self._compiled = None
         if backend == "compiled":
             self._compiled = CompiledTick.Make(self)
@@ -105,6 +115,7 @@ class EstimatorCore:
         s[L.normals] = np.tile([0.0, 0.0, 1.0], 3)
         s[L.enc_since] = 1e12  # no good sample yet: any first sample is accepted
         s[L.imu_last] = np.nan
+        s[L.support] = SupportGeometry.Initial()
         return s
 
     # ---- one tick ------------------------------------------------------------------
@@ -124,6 +135,8 @@ class EstimatorCore:
                 if not isinstance(gains, EstimatorGains):
                     gains = EstimatorGains.FromVector(gains)
                 s_new = self._Step(s.copy(), bundle, gains, initial_pose, active, messages)
+            if self.support is not None:
+                self._Support(s_new)
             if not np.all(np.isfinite(s_new[self.layout.x])):
                 raise FloatingPointError("non-finite estimate")
         except Exception as err:  # noqa: BLE001 - no exception may escape a tick
@@ -177,6 +190,17 @@ class EstimatorCore:
     def TerrainPositionError(self, q, centres) -> np.ndarray:
         return self.map.PositionError(quat_to_matrix(q[self._quat])[:, 2], centres)
 
+    def _Support(self, s) -> None:
+        """The support geometry's step (support.py) on the tick's new state s, in place:
+        the normals from the final orientation and linear velocity (both backends; not
+        before the first usable IMU sample)."""
+        L = self.layout
+        if s[L.started][0] < 0.5:
+            return
+        q, v = s[L.q], s[L.v]
+        s[L.normals] = self.support.Step(s[L.support], quat_to_matrix(q[self._quat]),
+                                         v[self._J_lin], self.dt)
+
     # ---- the reference tick -----------------------------------------------------------
     def _Step(self, s, bundle, gains, initial_pose, active, messages):
         L, c, dt, B = self.layout, self.config, self.dt, SENSOR_BUNDLE
@@ -199,7 +223,8 @@ class EstimatorCore:
         # Tilt reference of the start: the map's plane (then the accelerometer's bias is
         # measured against it), else the accelerometer.
         map_tilt = (s[L.initialized][0] < 0.5 and c.calibrate_accel_bias
-                    and self.map is not None and self.map.IsLevel(x0, y0))
+                    and (self.map.IsLevel(x0, y0) if self.map is not None
+                         else c.level_start))
         gated = imu_ok and abs(float(np.linalg.norm(acc)) - GRAVITY) <= gains.accel_gate
         if s[L.started][0] < 0.5:
             if not gated:
@@ -215,7 +240,7 @@ class EstimatorCore:
             map_R = None
             if map_tilt:
                 q[self._quat] = heading_quat(yaw0)
-                map_R = self.map.Orientation(q[self._quat], self.Normals(q))
+                map_R = TerrainMapAid.Orientation(q[self._quat], self.Normals(q))
             q[self._quat] = first_quat(c, acc, yaw0, map_R)
             s[L.acc_f] = acc
             s[L.started] = 1.0
@@ -241,7 +266,7 @@ class EstimatorCore:
             if gated:
                 accumulate_window(s, L, acc, gyro, R, omega_c)
             if s[L.init_count][0] >= c.init_samples:
-                map_R = self.map.Orientation(q[self._quat], s[L.normals]) if map_tilt \
+                map_R = TerrainMapAid.Orientation(q[self._quat], s[L.normals]) if map_tilt \
                     else None
                 quat = close_window(s, L, c, map_R)
                 if quat is not None:

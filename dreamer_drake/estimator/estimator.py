@@ -92,8 +92,13 @@ Per tick (EstimatorCore.Step):
    tilt is searched for (terrain_position_search).
 6. Thorax from the wire: q_thorax = q_hip, qd_thorax = qd_hip (the thorax encoder is
    read and checked, not used).
-7. Terrain normals: "base_plane" (no terrain map): every wheel gets the base's z axis
-   of the estimated orientation, exact when the three wheels are on one plane. With a
+7. Terrain normals without a map: the support geometry (support.py, support_geometry
+   True; docs/design.md section 5.1): the base's z axis under every wheel while all
+   are on one plane; a wheel (or the other two) that has met another plane, found
+   from the base's tilt about the line of the other two against the travel, gets
+   that plane's fitted normal, the trailing wheels taking it at the fitted edge.
+   support_geometry False ("base_plane"): every wheel gets the base's z axis of the
+   estimated orientation, exact when the three wheels are on one plane. With a
    terrain map (Estimator(terrain=...), any object with normal(x, y), e.g. the
    simulated robot's model.terrain.Terrain): each wheel gets the map's normal at its
    estimated wheel-centre (x, y), as SimulatedRobot's true_terrain_normals does (for
