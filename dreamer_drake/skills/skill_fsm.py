@@ -24,7 +24,6 @@ import copy
 from dataclasses import dataclass, field, replace
 import math
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
@@ -172,10 +171,11 @@ class SkillFSM(LeafSystem):
         if s.invalid_ticks >= cfg.max_invalid_ticks:
             return self._Trip(self._Own(s, cur), f"controller input invalid for "
                               f"{s.invalid_ticks} ticks: {status.fault}")
-        quat = np.asarray(x[:4])
-        if np.all(np.isfinite(quat)) and np.linalg.norm(quat) > 0.5:
-            w, qx, qy, qz = quat / np.linalg.norm(quat)
-            cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # z axis of the base, world z part
+        w, qx, qy, qz = x[:4].tolist()  # Python floats: a few us less than numpy here
+        n2 = w * w + qx * qx + qy * qy + qz * qz
+        if math.isfinite(n2) and n2 > 0.25:  # finite, and norm over 0.5
+            # The z axis of the base, its world z part, for the normalized quaternion.
+            cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
             if tilt > cfg.max_tilt_deg:
                 return self._Trip(self._Own(s, cur),
