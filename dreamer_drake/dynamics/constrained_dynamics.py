@@ -85,8 +85,14 @@ class ConstrainedDynamics:
         (as b - tau_ext) and the drift change; the operators do not depend on it."""
         tau_ext = np.asarray(tau_ext, float)
         qdd_ext = self.A_inv @ (self.N_c.T @ tau_ext)
-        return dataclasses.replace(self, b=self.b - tau_ext, qdd0=self.qdd0 + qdd_ext,
-                                   qdd_ext=qdd_ext)
+        out = dataclasses.replace(self, b=self.b - tau_ext, qdd0=self.qdd0 + qdd_ext,
+                                  qdd_ext=qdd_ext)
+        if "constraint_force_map" in self.__dict__:
+            # L does not depend on b; l0 gains Lambda_c J_c A^-1 tau_ext.
+            L, l0 = self.__dict__["constraint_force_map"]
+            out.__dict__["constraint_force_map"] = (
+                L, l0 + self.Lambda_c @ (self.J_c @ (self.A_inv @ tau_ext)))
+        return out
 
     def Accelerations(self, tau: np.ndarray) -> np.ndarray:
         """The model's constrained accelerations for motor torques tau (nu)."""
