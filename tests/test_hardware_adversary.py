@@ -1,4 +1,7 @@
-"""`dreamer-drake controller` against a hostile robot (hardware/adversary.py), both
+"""Both ends against a hostile other side, all processes inside a network namespace
+the test creates (as test_hardware_processes.py).
+
+`dreamer-drake controller` against a hostile robot (hardware/adversary.py), both
 processes inside a network namespace the test creates (as test_hardware_processes.py):
 valid statuses, then forged ones (stamped +1000 s, a sequence 10^9 ahead), each
 malformed form and a flood of 10,000 random packets in 1 s beside the valid stream,
@@ -6,12 +9,24 @@ valid statuses again, then none. Asserted: the controller keeps running and exit
 with 0 and its metrics on SIGTERM; no command carries a non-finite torque; every
 fault is counted by reason; it runs (RUN) again once the attack is over; the first
 DAMP goes out on the wire at most the watchdog (20 ms) plus one command period (5 ms)
-after the last status (printed)."""
+after the last status (printed).
+
+`dreamer-drake robot-sim` driven by the real controller, with a shared link key,
+against a hostile second controller (adversary.py --play controller): a second
+session at 1 kHz, a sequence hijack with a MAC it cannot make, 1e6 N m and NaN
+commands signed with the key under the real session (a broken controller), a flood of
+10,000 random packets in 1 s. Asserted: robot-sim keeps running and exits with 0 and
+its metrics; each of them is rejected and counted by reason (unauthenticated,
+foreign_session, over_limit, nonfinite, bad_fingerprint / malformed); the second
+source alarm is raised in its statuses and its output; no torque applied is
+non-finite or over its motor's limit; RUN again, the alarm gone, after the attack."""
 
 import json
+import os
 import signal
 import time
 
+import numpy as np
 import pytest
 
 from test_hardware_processes import URL, Proc, _scenario, cli, netns
@@ -93,3 +108,94 @@ def test_controller_survives_a_hostile_robot(attacked):
     # The watchdog's bound, on the wire, however far behind the controller's ticks are.
     assert wire <= bound_ms
     assert m["wall_watchdog_failure"] == ""
+
+
+KEY = "link-key-for-the-adversary-test-0123456789"
+
+
+@pytest.fixture(scope="module")
+def second_controller(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("second_controller")
+    scenario = _scenario(tmp)
+    saved = os.environ.get("DREAMER_LINK_KEY")
+    os.environ["DREAMER_LINK_KEY"] = KEY  # the processes' environment
+    try:
+        with netns() as ns:
+            robot = Proc(ns, tmp, "robot", cli(
+                "robot-sim", "--scenario", str(scenario), "--lcm-url", URL, "--no-meshcat",
+                "--duration", "60", "--quiet", "--metrics-json", str(tmp / "robot.json"),
+                "--log", str(tmp / "robot.npz")))
+            ctrl = Proc(ns, tmp, "controller", cli(
+                "controller", "--scenario", str(scenario), "--lcm-url", URL, "--duration",
+                "0", "--quiet", "--watchdog-ms", "60"))
+            try:
+                _wait_for(robot, "first command", 180)
+                attacker = Proc(ns, tmp, "attacker", [
+                    "-m", "dreamer_drake.hardware.adversary", "--play", "controller",
+                    "--lcm-url", URL, "--report-json", str(tmp / "attacker.json")])
+                assert attacker.wait(120) == 0, attacker.err()[-3000:]
+                assert robot.p.poll() is None, "robot-sim died:\n" + robot.err()[-3000:]
+                # The alarm holds for 1 s of the robot's time after the last foreign
+                # packet (several seconds of wall time on a slow machine).
+                _wait_for(robot, "second command source gone", 120)
+                robot.p.send_signal(signal.SIGTERM)
+                rc = robot.wait(60)
+            finally:
+                robot.stop()
+                ctrl.stop()
+    finally:
+        if saved is None:
+            del os.environ["DREAMER_LINK_KEY"]
+        else:
+            os.environ["DREAMER_LINK_KEY"] = saved
+    return dict(rc=rc, err=robot.err(), ctrl_err=ctrl.err(),
+                report=json.loads((tmp / "attacker.json").read_text()),
+                metrics=json.loads((tmp / "robot.json").read_text()),
+                log=dict(np.load(tmp / "robot.npz")))
+
+
+def test_robot_survives_a_hostile_second_controller(second_controller):
+    from dreamer_drake.model import ControlModel
+    r, rep = second_controller["metrics"], second_controller["report"]
+    sent, rejected = rep["sent"], r["commands_rejected_by_reason"]
+    print(f"\nattacker sent {sent}; robot-sim rejected {rejected}, {r['commands_valid']} valid, "
+          f"alarms {r['second_source_alarms']}, real-time rate {r['loop_realtime_rate']:.2f}; "
+          f"statuses by phase {rep['statuses']}")
+    assert second_controller["rc"] == 0, second_controller["err"][-3000:]
+    assert "stopped by signal" in second_controller["err"]
+    assert not r["fell"] and r["authenticated"] and rep["authenticated"]
+    assert "link authenticated" in second_controller["ctrl_err"]
+    assert rep["real_session"] == f"{int(r['controller_session']):x}"
+    # Every attack counted by its reason (a few may be lost from a full socket buffer
+    # when this machine stalls robot-sim: 95 %).
+    # (With the key the MAC is checked first: the flood's random packets are
+    # unauthenticated, as the hijack's.)
+    assert rejected.get("foreign_session", 0) >= 0.95 * sent["second"] > 0
+    assert rejected.get("unauthenticated", 0) >= 0.95 * (sent["hijack"] + sent["flood"])
+    assert sent["hijack"] > 0 and sent["flood"] > 0
+    # The s+1 forgeries that reach the robot before the real s+1 are rejected for
+    # their content, the later ones for their sequence (old_sequence, or
+    # time_backwards); either way none is applied (the torque log, below).
+    assert rejected.get("over_limit", 0) > 0 and rejected.get("nonfinite", 0) > 0
+    late = sum(rejected.get(k, 0) for k in ("old_sequence", "time_backwards"))
+    assert rejected.get("over_limit", 0) + rejected.get("nonfinite", 0) + late >= \
+        0.95 * (sent["huge"] + sent["nan"]), rejected
+    assert r["commands_dropped_by_inbox"] == 0
+    # The alarm: in the statuses from the attack on, reported, gone after it. (The
+    # attacker, a busy Python process, may hear no status in a phase when this
+    # machine is loaded: the phases are taken together.)
+    after = [rep["statuses"].get(ph, {}) for ph in ("attack", "recover")]
+    assert sum(d.get("second_source", 0) for d in after) > 0, rep["statuses"]
+    assert r["second_source_alarms"] >= 1 and "SECOND COMMAND SOURCE" in \
+        second_controller["err"]
+    assert not r["second_source_now"]  # (gone: the fixture waited for it)
+    # Never a non-finite or over-limit torque applied.
+    tau = second_controller["log"]["torques"]
+    limits = np.asarray(ControlModel().indices.effort_limits)
+    assert np.all(np.isfinite(tau))
+    assert np.all(np.abs(tau) <= limits[:, None] * (1 + 1e-9)), np.abs(tau).max(axis=1)
+    # The real controller kept the motors: RUN before and after the attack, and at
+    # the end (robot-sim's own record).
+    assert rep["statuses"]["valid"]["run"] > 0, rep["statuses"]
+    assert sum(d.get("run", 0) for d in after) > 0, rep["statuses"]
+    assert r["motor_mode"] == "run", r["mode_transitions"]

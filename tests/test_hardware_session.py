@@ -3,7 +3,6 @@ the key's sources, signing and verifying, and both receivers' session binding (t
 motor server behind its guarded subscriber, the controller's inbox) with the second
 source alarm."""
 
-import math
 
 import numpy as np
 import pytest

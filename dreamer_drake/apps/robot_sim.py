@@ -49,7 +49,7 @@ from dreamer_drake.controller.skill import Skill
 from dreamer_drake.controller.whole_body_control import ControlStatus
 from dreamer_drake.errors import UsageError
 from dreamer_drake.hardware.guard import received
-from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL, handle_drake_lcm
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
 from dreamer_drake.hardware.lcmtypes import MODE_RUN, dreamer_command_t
 from dreamer_drake.hardware.messages import MessageError, decode_command, peek_command
 from dreamer_drake.hardware.realtime import (
@@ -130,7 +130,8 @@ def build(scenario, lcm, link_config, meshcat=None, session=None):
     b = DiagramBuilder()
     sim_robot = make_robot(scenario)
     robot = b.AddNamedSystem("robot", SimulatedRobotLcm(sim_robot, lcm, link_config,
-                                                        pump_lcm=False, session=session))
+                                                        pump_lcm=False, session=session,
+                                                        command_inbox=True))
     model = ControlModel()
     disturbances = b.AddNamedSystem("disturbances", Disturbances(sim_robot.sim,
                                                                  scenario.disturbances))
@@ -242,7 +243,7 @@ def _wait_first_command(robot_lcm, context, watch, lcm, timeout, url, limits, st
             seq += 1
             robot_lcm.PublishStatusNow(context, seq)
             next_pub = max(next_pub + period, now)
-        handle_drake_lcm(lcm, max(1, int(1000 * (next_pub - time.perf_counter()))))
+        robot_lcm.HandleSubscriptions(max(1, int(1000 * (next_pub - time.perf_counter()))))
         if watch.latest_command is not None:
             data, watch.latest_command = watch.latest_command, None
             msg = received(dreamer_command_t, data, session.Verify)
@@ -290,7 +291,7 @@ def main(args) -> int:
     fell = SetFallMonitor(simulator, diagram, parts["robot"], probe,
                           enabled=scenario.stop_on_fall)
     watch = _Watch(robot_lcm, context, quiet=args.quiet)
-    lcm.Subscribe(link_config.command_channel, watch.OnCommand)
+    robot_lcm.SubscribeCommands(watch.OnCommand)
     simulator.Initialize()
     frozen = _wait_first_command(robot_lcm, context, watch, lcm, args.wait_timeout, url,
                                  parts["model"].indices.effort_limits, stop, session)
@@ -312,17 +313,22 @@ def main(args) -> int:
     schedule.OnCommand(peek_command(watch.first_command)[0], time.perf_counter())
     watch.schedule = schedule
     watch.counting = True
+    robot_lcm.inbox.KeepNewest(1)
     robot_lcm.ReceiveNow(context)
     print(f"[robot-sim] first command: running {scenario.name or args.scenario} "
           f"(watchdog {args.watchdog_ms:g} ms, damping {args.damp_s:g} s then off)",
           file=sys.stderr, flush=True)
     T = scenario.duration if args.duration is None else args.duration
-    loop = PacedLoop(simulator, lcm, robot_lcm.plant_period,
+    loop = PacedLoop(simulator, robot_lcm, robot_lcm.plant_period,
                      schedule=schedule,
-                     publish_offset=link_config.publish_offset, on_tick=watch.OnTick)
+                     publish_offset=link_config.publish_offset, on_tick=watch.OnTick,
+                     before_tick=lambda j, t_j: robot_lcm.DeliverCommands(context))
     stop.Attach(loop)
     quiet_garbage_collector()
     stats = loop.Run(T)
+    if stop.requested:
+        print(f"[robot-sim] stopped by signal {stop.signal} at t = {context.get_time():.3f} s",
+              file=sys.stderr, flush=True)
     wall = stats.wall_end - stats.wall_start
     log = parts["signal_log"].FindLog(context)
     tlog = parts["torque_log"].FindLog(context)
@@ -342,6 +348,7 @@ def main(args) -> int:
         "commands_rejected": link.rejected_total, "commands_rejected_by_reason": dict(link.rejected),
         "commands_missed": link.missed, "watchdog_trips": link.watchdog_trips,
         "controller_restarts": link.restarts,
+        "commands_dropped_by_inbox": robot_lcm.inbox.dropped,
         "controller_session": link.bound_session, "controller_rebinds": link.rebinds,
         "second_source_alarms": watch.second_source_alarms,
         "second_source_now": link.second_source, "authenticated": session.authenticated,

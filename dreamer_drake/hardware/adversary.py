@@ -1,5 +1,8 @@
 """A hostile robot for tests and rehearsals: plays the robot's side of the link against
-`dreamer-drake controller` and throws faults at it, then reports what came back.
+`dreamer-drake controller` and throws faults at it, then reports what came back. With
+`--play controller` it is a hostile second controller against `dreamer-drake
+robot-sim` instead (controller_main), and with `--probe` a listener that measures the
+watchdog's bound on the wire (probe_main).
 
     python -m dreamer_drake.hardware.adversary --lcm-url URL [--valid-s 1.5]
         [--attack-s 1.0] [--recover-s 1.0] [--listen-s 0.3] [--flood 10000]
@@ -19,6 +22,7 @@ late: `--probe` measures it on the wire, see probe_main).
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -105,10 +109,147 @@ def probe_main(argv=None) -> int:
     return 0
 
 
+def controller_main(argv=None) -> int:
+    """`python -m dreamer_drake.hardware.adversary --play controller --lcm-url URL
+    [--key-file PATH] [--valid-s 1] [--attack-s 1] [--recover-s 1.5] [--flood 10000]
+    --report-json PATH`: a hostile second controller against a robot (robot-sim) that
+    a real controller drives. Phases (wall clock): it listens for --valid-s (the real
+    controller's session is the one its commands carry); then for --attack-s:
+      second    its own session's RUN commands (zero torques) at 1 kHz, signed with
+                the key when it has one (a second controller started by mistake)
+      hijack    at each real command (sequence s), s+1 first with the real session
+                and zero torques, but a MAC it cannot make (an outsider)
+      huge      s+1 with the real session, 1e6 N m on every motor, signed with the
+                key when it has one (a broken controller sharing the session)
+      nan       the same with NaN torques
+      flood     --flood random packets on the command channel, spread evenly
+    (hijack, huge, nan: one of each for the newest real command heard, as soon as it
+    is heard; one that reaches the robot after the real s+1 is an old sequence to
+    it); then it listens for
+    --recover-s. It records every status (motor mode, second_source) by phase; the
+    report gives what it sent and what the robot reported."""
+    import lcm as lcm_module
+    from dreamer_drake.hardware.guard import received
+    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+    from dreamer_drake.hardware.lcmtypes import MODE_NAMES, MODE_RUN, dreamer_command_t, \
+        dreamer_status_t
+    from dreamer_drake.hardware.messages import (
+        COMMAND_CHANNEL, STATUS_CHANNEL, command_from_torques)
+    from dreamer_drake.hardware.session import Session, load_key
+    p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary "
+                                "--play controller")
+    p.add_argument("--play", choices=("controller",))
+    p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)
+    p.add_argument("--key-file", default=None)
+    p.add_argument("--valid-s", type=float, default=1.0)
+    p.add_argument("--attack-s", type=float, default=1.0)
+    p.add_argument("--recover-s", type=float, default=1.5)
+    p.add_argument("--flood", type=int, default=10000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report-json")
+    args = p.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    key = load_key(args.key_file)
+    mine = Session(key)
+    lc = lcm_module.LCM(args.lcm_url)
+    phase = {"now": "valid"}
+    real = {"session": None, "sequence": None, "utime": 0}
+    newest_status = {"sequence": -1}
+    statuses = {}  # phase -> counts
+    answered = {"sequence": None}  # the newest real command answered
+
+    def on_status(channel, data):
+        msg = received(dreamer_status_t, data)
+        if msg.error is not None:
+            return
+        newest_status["sequence"] = max(newest_status["sequence"], int(msg.sequence))
+        d = statuses.setdefault(phase["now"], {"statuses": 0, "run": 0, "second_source": 0,
+                                               "modes": {}})
+        d["statuses"] += 1
+        d["run"] += msg.mode == MODE_RUN
+        d["second_source"] += bool(msg.second_source)
+        name = MODE_NAMES.get(int(msg.mode), str(msg.mode))
+        d["modes"][name] = d["modes"].get(name, 0) + 1
+
+    fingerprint = dreamer_command_t._get_packed_fingerprint()
+
+    def on_command(channel, data):
+        if data[:8] != fingerprint or len(data) < 48 or \
+                int.from_bytes(data[-40:-32], "big", signed=True) == mine.id:
+            return  # its own flood and commands, echoed back
+        msg = received(dreamer_command_t, data)
+        if msg.error is not None:
+            return
+        if real["session"] is None:
+            real["session"] = int(msg.session)
+        if msg.session == real["session"] and (real["sequence"] is None
+                                               or msg.sequence > real["sequence"]):
+            real["sequence"], real["utime"] = int(msg.sequence), int(msg.utime)
+    lc.subscribe(STATUS_CHANNEL, on_status).set_queue_capacity(10000)
+    lc.subscribe(COMMAND_CHANNEL, on_command).set_queue_capacity(10000)
+    sent = {"second": 0, "hijack": 0, "huge": 0, "nan": 0, "flood": 0}
+    t0 = time.perf_counter()
+    t_attack = t0 + args.valid_s
+    t_recover = t_attack + args.attack_s
+    t_end = t_recover + args.recover_s
+    own_seq, next_own = 0, t_attack
+    while True:
+        now = time.perf_counter()
+        if now >= t_end:
+            break
+        phase["now"] = "valid" if now < t_attack else "attack" if now < t_recover else \
+            "recover"
+        if phase["now"] == "attack":
+            while now >= next_own:  # the second controller, 1 kHz
+                own_seq += 1
+                msg = command_from_torques(np.zeros(12), utime=int((now - t_attack) * 1e6),
+                                           sequence=own_seq,
+                                           status_sequence=newest_status["sequence"],
+                                           mode=MODE_RUN)
+                lc.publish(COMMAND_CHANNEL, mine.Sign(msg))
+                sent["second"] += 1
+                next_own += 0.001
+            if real["session"] is not None and real["sequence"] != answered["sequence"]:
+                seq, utime = real["sequence"], real["utime"]
+                answered["sequence"] = seq
+                for kind in ("hijack", "huge", "nan"):
+                    tau = {"hijack": 0.0, "huge": 1e6, "nan": math.nan}[kind]
+                    msg = command_from_torques(np.full(12, tau), utime=utime, sequence=seq + 1,
+                                               status_sequence=newest_status["sequence"],
+                                               mode=MODE_RUN)
+                    forger = Session(key if kind != "hijack" else None,
+                                     session_id=real["session"])
+                    data = forger.Sign(msg)
+                    if kind == "hijack":  # a MAC it cannot make: random bytes
+                        data = data[:-32] + rng.bytes(32)
+                    lc.publish(COMMAND_CHANNEL, data)
+                    sent[kind] += 1
+            due = int(args.flood * min(1.0, (now - t_attack) / args.attack_s))
+            while sent["flood"] < due:
+                lc.publish(COMMAND_CHANNEL, rng.bytes(int(rng.integers(1, 600))))
+                sent["flood"] += 1
+        try:  # everything that came (one message per call)
+            n = 0
+            while lc.handle_timeout(0 if n or phase["now"] == "attack" else 1) > 0 and n < 2000:
+                n += 1
+        except OSError:
+            pass
+    report = {"sent": sent, "statuses": statuses,
+              "real_session": None if real["session"] is None else f"{real['session']:x}",
+              "my_session": f"{mine.id:x}", "authenticated": key is not None}
+    print(json.dumps(report), flush=True)
+    if args.report_json:
+        with open(args.report_json, "w") as f:
+            json.dump(report, f)
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--probe" in argv:
         return probe_main(argv)
+    if "--play" in argv:
+        return controller_main(argv)
     p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--lcm-url", default=DEFAULT_LCM_URL)

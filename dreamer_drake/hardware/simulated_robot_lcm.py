@@ -187,9 +187,10 @@ class CommandDecoder(LeafSystem):
     """
 
     def __init__(self, period: float, config: RobotLinkConfig | None = None,
-                 effort_limits=None):
+                 effort_limits=None, batch: bool = False):
         """effort_limits: the motors' (12, ACTUATED_JOINTS order), the model's
-        RobotIndices.effort_limits."""
+        RobotIndices.effort_limits. batch: the command input is a CommandInbox's
+        tuple of packets (every one checked, in arrival order), not one message."""
         super().__init__()
         self.config = config or RobotLinkConfig()
         self.config.Validate()
@@ -202,9 +203,11 @@ class CommandDecoder(LeafSystem):
         self._order = OrderLimits(period=period, max_lead=self.config.max_command_lead,
                                   restart_samples=self.config.restart_samples)
         self._damping = np.asarray(self.config.damping, float)
-        self._memo = (None, None)
+        self._memo = {}
+        self._batch = bool(batch)
         self._cmd_in = self.DeclareAbstractInputPort(
-            "command", AbstractValue.Make(dreamer_command_t()))
+            "command", AbstractValue.Make(()) if batch else
+            AbstractValue.Make(dreamer_command_t()))
         self._v_in = self.DeclareVectorInputPort("joint_velocities", len(ACTUATED_JOINTS))
         # The sequence number of the newest status published (-1: none yet).
         self._published_in = self.DeclareVectorInputPort("published_sequence", 1)
@@ -215,15 +218,18 @@ class CommandDecoder(LeafSystem):
 
     def _Decode(self, msg):
         key = (id(msg), msg.sequence, msg.utime, getattr(msg, "serial", 0))
-        if self._memo[0] != key:
+        value = self._memo.get(key)
+        if value is None:
             try:
                 mode, tau = decode_command(msg)
                 err = torque_limit_error(tau, self._limits)
                 value = (None, err) if err is not None else ((mode, tau), None)
             except MessageError as e:
                 value = (None, e)
-            self._memo = (key, value)
-        return self._memo[1]
+            if len(self._memo) > 256:
+                self._memo.clear()
+            self._memo[key] = value
+        return value
 
     def _StatusError(self, context, msg):
         newest = int(self._published_in.Eval(context)[0])
@@ -237,68 +243,91 @@ class CommandDecoder(LeafSystem):
                                 f"old (limit {1e3 * self.config.max_status_age:g} ms)")
         return None
 
+    def _Fresh(self, context, link: RobotLinkStatus) -> list:
+        """The command packets not yet seen, in arrival order: the newest message (an
+        LcmSubscriberSystem's), or, batch=True, those of the delivered tuple
+        (CommandInbox's) after the last one seen."""
+        value = self._cmd_in.Eval(context)
+        if self._batch:
+            return [m for m in value if m.serial > link.last_serial]
+        serial = serial_of(value)
+        fresh = serial != link.last_serial if serial is not None else \
+            (command_present(value) and value.sequence != link.last_sequence)
+        return [value] if fresh else []
+
     def _Resolve(self, context, link: RobotLinkStatus):
         """(mode, reason, changes to the link status) at this instant."""
         t = context.get_time()
-        msg = self._cmd_in.Eval(context)
+        changes = {}
+        for msg in self._Fresh(context, link):
+            cur = replace(link, **changes) if changes else link
+            changes.update(self._Check(context, cur, msg, t))
+        link0, link = link, (replace(link, **changes) if changes else link)
+        changes = {k: v for k, v in changes.items()}
+        return self._Mode(link0, link, t, changes)
+
+    def _Check(self, context, link: RobotLinkStatus, msg, t: float) -> dict:
+        """The changes one command packet makes to the link status (module docstring's
+        checks)."""
         changes = {}
         serial = serial_of(msg)
-        fresh = serial != link.last_serial if serial is not None else \
-            (command_present(msg) and msg.sequence != link.last_sequence)
-        if fresh:
-            changes["received"] = link.received + 1
-            err, order = None, link.order
-            if serial is not None:
-                changes["last_serial"] = serial
-            rebind = False
-            if is_undecodable(msg):
-                err = msg.error
-            else:
-                changes["last_sequence"] = int(msg.sequence)
-                session, base = int(msg.session), link.order
-                if link.bound_session is not None and session != link.bound_session:
-                    if not math.isnan(link.last_valid_time) and \
-                            t - link.last_valid_time <= self.config.watchdog_timeout + 1e-9:
-                        err = MessageError("foreign_session", f"session {session:x}, "
-                                           f"obeying {link.bound_session:x}")
-                    else:  # the bound controller is gone: a new one may take over
-                        rebind, base = True, OrderState()
-            if err is None and not is_undecodable(msg):
-                order, reason, restarted = check_order(base, self._order, msg.sequence,
-                                                       msg.utime, t)
-                if reason is not None:
-                    err = MessageError(reason, f"command sequence {msg.sequence}, stamp "
-                                       f"{msg.utime} us after sequence {link.order.sequence},"
-                                       f" stamp {link.order.utime} us")
-                    changes["order"] = order  # a restart candidate grows
-                if restarted:
-                    changes["restarts"] = link.restarts + 1
-            decoded = None
-            if err is None:
-                decoded, err = self._Decode(msg)
-            if err is None:
-                err = self._StatusError(context, msg)
-            if err is None:
-                mode, tau = decoded
-                if link.last_valid_sequence >= 0 and msg.sequence > link.last_valid_sequence + 1:
-                    changes["missed"] = link.missed + int(msg.sequence
-                                                          - link.last_valid_sequence - 1)
-                changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
-                               last_valid_time=t, last_status_sequence=int(msg.status_sequence),
-                               commanded_mode=mode, torques=tuple(tau.tolist()), order=order,
-                               bound_session=int(msg.session))
-                if rebind:
-                    changes["rebinds"] = link.rebinds + 1
-            else:
-                rejected = dict(link.rejected)
-                rejected[err.reason] = rejected.get(err.reason, 0) + 1
-                changes.update(rejected=rejected, last_reject=str(err))
-                if err.reason in ALARM_REASONS:
-                    changes["second_source_time"] = t
+        changes["received"] = link.received + 1
+        err, order = None, link.order
+        if serial is not None:
+            changes["last_serial"] = serial
+        rebind = False
+        if is_undecodable(msg):
+            err = msg.error
+        else:
+            changes["last_sequence"] = int(msg.sequence)
+            session, base = int(msg.session), link.order
+            if link.bound_session is not None and session != link.bound_session:
+                if not math.isnan(link.last_valid_time) and \
+                        t - link.last_valid_time <= self.config.watchdog_timeout + 1e-9:
+                    err = MessageError("foreign_session", f"session {session:x}, "
+                                       f"obeying {link.bound_session:x}")
+                else:  # the bound controller is gone: a new one may take over
+                    rebind, base = True, OrderState()
+        if err is None and not is_undecodable(msg):
+            order, reason, restarted = check_order(base, self._order, msg.sequence,
+                                                   msg.utime, t)
+            if reason is not None:
+                err = MessageError(reason, f"command sequence {msg.sequence}, stamp "
+                                   f"{msg.utime} us after sequence {link.order.sequence},"
+                                   f" stamp {link.order.utime} us")
+                changes["order"] = order  # a restart candidate grows
+            if restarted:
+                changes["restarts"] = link.restarts + 1
+        decoded = None
+        if err is None:
+            decoded, err = self._Decode(msg)
+        if err is None:
+            err = self._StatusError(context, msg)
+        if err is None:
+            mode, tau = decoded
+            if link.last_valid_sequence >= 0 and msg.sequence > link.last_valid_sequence + 1:
+                changes["missed"] = link.missed + int(msg.sequence
+                                                      - link.last_valid_sequence - 1)
+            changes.update(valid=link.valid + 1, last_valid_sequence=int(msg.sequence),
+                           last_valid_time=t, last_status_sequence=int(msg.status_sequence),
+                           commanded_mode=mode, torques=tuple(tau.tolist()), order=order,
+                           bound_session=int(msg.session))
+            if rebind:
+                changes["rebinds"] = link.rebinds + 1
+        else:
+            rejected = dict(link.rejected)
+            rejected[err.reason] = rejected.get(err.reason, 0) + 1
+            changes.update(rejected=rejected, last_reject=str(err))
+            if err.reason in ALARM_REASONS:
+                changes["second_source_time"] = t
+        return changes
+
+    def _Mode(self, link0, link, t, changes):
+        """(mode, reason, changes) from the link status after this instant's packets."""
         c = self.config
-        last_valid = changes.get("last_valid_time", link.last_valid_time)
-        commanded = changes.get("commanded_mode", link.commanded_mode)
-        if link.mode == "watchdog_off":
+        last_valid = link.last_valid_time
+        commanded = link.commanded_mode
+        if link0.mode == "watchdog_off":
             return "watchdog_off", "latched", changes
         if math.isnan(last_valid):
             return "waiting", "no valid command yet", changes
@@ -388,14 +417,94 @@ class StatusEncoder(LeafSystem):
         output.SetAtIndex(0, float(offset + k + 1 if k >= 0 else offset))
 
 
+class CommandInbox(LeafSystem):
+    """Every command packet, in arrival order, for a CommandDecoder built with
+    batch=True: a motor server must check each one (a subscriber that keeps only the
+    newest lets a flood or a second sender hide the real controller's commands).
+
+      out  commands   AbstractValue[tuple of guard.Received commands]: those delivered
+                      and not yet seen by the decoder
+
+    Its own LCM subscription (the lcm package, a deep queue: a DrakeLcm subscription
+    keeps one unhandled message); Pump() handles what arrived, Deliver(context,
+    seen_serial) puts the packets after seen_serial (the decoder's last_serial) into
+    the context, before each tick. Packets are decoded guarded as they arrive
+    (check(data): the session's authentication first)."""
+
+    def __init__(self, lcm, channel: str, check=None, capacity: int = 10000):
+        super().__init__()
+        import lcm as lcm_package
+        if isinstance(lcm, str):
+            if lcm.startswith("memq"):
+                raise ValueError(f"CommandInbox: {lcm!r} is a queue private to one LCM "
+                                 "instance; give the lcm.LCM instance the other end uses")
+            lcm = lcm_package.LCM(lcm)
+        self._lcm = lcm
+        self._check = check
+        self._pending = []
+        self._observers = []
+        self.dropped = 0  # packets beyond the capacity between two ticks (oldest first)
+        self._capacity = int(capacity)
+        sub = lcm.subscribe(channel, self._OnMessage)
+        sub.set_queue_capacity(capacity)
+        self._state = self.DeclareAbstractState(AbstractValue.Make(()))
+        self.DeclareStateOutputPort("commands", self._state)
+
+    def AddObserver(self, handler) -> None:
+        """handler(data: bytes) for every packet, as Pump handles it."""
+        self._observers.append(handler)
+
+    def _OnMessage(self, channel, data) -> None:
+        from dreamer_drake.hardware.guard import received
+        data = bytes(data)
+        self._pending.append(received(dreamer_command_t, data, self._check))
+        if len(self._pending) > self._capacity:
+            del self._pending[0]
+            self.dropped += 1
+        for handler in self._observers:
+            try:
+                handler(data)
+            except Exception:
+                pass
+
+    def Pump(self, timeout_ms: int = 0) -> int:
+        """Handles what arrived, waiting up to timeout_ms for the first; a wait that a
+        signal interrupts ends early."""
+        n = 0
+        while True:
+            try:
+                got = self._lcm.handle_timeout(int(timeout_ms) if n == 0 else 0)
+            except OSError:
+                return n
+            if got <= 0:
+                return n
+            n += 1
+
+    def KeepNewest(self, n: int = 1) -> None:
+        """Drops all but the n newest packets not yet delivered (the start of a run:
+        what came while the robot waited for its first command is old)."""
+        self.Pump()
+        self._pending = self._pending[-n:] if n > 0 else []
+
+    def Deliver(self, context, seen_serial: int) -> int:
+        """Puts the packets after seen_serial into the context; returns how many."""
+        self._pending = [m for m in self._pending if m.serial > seen_serial]
+        context.get_mutable_abstract_state(self._state).set_value(tuple(self._pending))
+        return len(self._pending)
+
+
 class SimulatedRobotLcm(Diagram):
     """See the module docstring. robot: a SimulatedRobot (not yet in a builder);
     lcm: a DrakeLcm or an LCM URL."""
 
     def __init__(self, robot, lcm=None, config: RobotLinkConfig | None = None,
-                 pump_lcm: bool = True, session: Session | None = None):
+                 pump_lcm: bool = True, session: Session | None = None,
+                 command_inbox: bool = False):
         """session: this robot's (session.py; default: no key, a random id): it signs
-        the statuses and checks the commands' authentication."""
+        the statuses and checks the commands' authentication. command_inbox: every
+        command packet is checked (CommandInbox, needs pump_lcm=False and an LCM URL
+        other than memq://; the caller pumps with HandleSubscriptions and calls
+        DeliverCommands before each tick); else the newest one at each tick."""
         super().__init__()
         self.session = session or Session(None)
         self.config = config or RobotLinkConfig()
@@ -412,11 +521,20 @@ class SimulatedRobotLcm(Diagram):
         self.lcm_interface = None
         if pump_lcm:
             self.lcm_interface = b.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
-        self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem(
-            c.command_channel, GuardedSerializer(dreamer_command_t, self.session.Verify), lcm))
+        self.inbox = None
+        if command_inbox:
+            if pump_lcm:
+                raise ValueError("SimulatedRobotLcm: command_inbox needs pump_lcm=False")
+            self.inbox = self.subscriber = b.AddNamedSystem("command_inbox", CommandInbox(
+                lcm.get_lcm_url(), c.command_channel, self.session.Verify))
+        else:
+            self.subscriber = b.AddNamedSystem("command_subscriber", LcmSubscriberSystem(
+                c.command_channel, GuardedSerializer(dreamer_command_t, self.session.Verify),
+                lcm))
         self.robot = b.AddSystem(robot)
         self.decoder = b.AddNamedSystem("motor_server", CommandDecoder(
-            plant_period, c, robot.control_model_indices.effort_limits))
+            plant_period, c, robot.control_model_indices.effort_limits,
+            batch=command_inbox))
         self.encoder = b.AddNamedSystem("status_encoder", StatusEncoder(sample_period,
                                                                         c.publish_offset))
         self.publisher = b.AddNamedSystem("status_publisher", LcmPublisherSystem(
@@ -466,9 +584,35 @@ class SimulatedRobotLcm(Diagram):
         self.encoder.SetSequenceOffset(self.encoder.GetMyMutableContextFromRoot(root_context),
                                        offset)
 
+    def HandleSubscriptions(self, timeout_ms: int = 0) -> int:
+        """Handles the LCM messages waiting, blocking up to timeout_ms for the first
+        (with the command inbox: its LCM first, then the DrakeLcm's without waiting):
+        the real-time loop's pump."""
+        from dreamer_drake.hardware.hardware_interface import handle_drake_lcm
+        if self.inbox is None:
+            return handle_drake_lcm(self.lcm, int(timeout_ms))
+        return self.inbox.Pump(timeout_ms) + handle_drake_lcm(self.lcm, 0)
+
+    def SubscribeCommands(self, handler) -> None:
+        """handler(data: bytes) for every command packet as it is handled."""
+        if self.inbox is None:
+            self.lcm.Subscribe(self.config.command_channel, handler)
+        else:
+            self.inbox.AddObserver(handler)
+
+    def DeliverCommands(self, root_context) -> None:
+        """command_inbox: the packets the motor server has not seen, for the tick
+        about to run."""
+        if self.inbox is not None:
+            self.inbox.Deliver(self.inbox.GetMyMutableContextFromRoot(root_context),
+                               self.GetLinkStatus(root_context).last_serial)
+
     def ReceiveNow(self, root_context, timeout_ms: int = 0) -> int:
         """As HardwareInterface.ReceiveNow, for the command subscriber."""
-        n = self.lcm.HandleSubscriptions(int(timeout_ms))
+        n = self.HandleSubscriptions(int(timeout_ms))
+        if self.inbox is not None:
+            self.DeliverCommands(root_context)
+            return n
         ctx = self.subscriber.GetMyMutableContextFromRoot(root_context)
         self.subscriber.ExecuteForcedEvents(ctx, publish=False)
         return n
@@ -478,4 +622,5 @@ class SimulatedRobotLcm(Diagram):
 
 
 __all__ = ["SimulatedRobotLcm", "RobotLinkConfig", "RobotLinkStatus", "CommandDecoder",
+           "CommandInbox",
            "StatusEncoder", "ROBOT_MODES", "DEFAULT_DAMPING"]

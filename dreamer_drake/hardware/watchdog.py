@@ -195,6 +195,8 @@ class CommandGate:
     (default: an lcm.LCM of lcm_url, one per process, on `channel`); encode(msg) ->
     bytes (default msg.encode(); the session signs here; it must pickle)."""
 
+    LOCK_WAIT = 0.002  # s: the most the watchdog's DAMP waits for a busy controller
+
     def __init__(self, timeout: float, period: float, *, lcm_url: str | None = None,
                  channel: str = "", publish=None, encode=None, clock=time.perf_counter):
         if not (timeout > 0 and period > 0):
@@ -251,15 +253,15 @@ class CommandGate:
             self._lcm = (os.getpid(), lcm_package.LCM(self._url))
         self._lcm[1].publish(self._channel, data)
 
-    def _Send(self, msg, now) -> None:
-        """Numbers msg and publishes it. The shared lock is held only to take the next
-        sequence number (a few us): the watchdog, at a higher priority, never waits on
-        a controller process that was preempted while encoding or sending. (Two
-        commands numbered at once may then go out in the other order; the robot
-        rejects the older as old_sequence: when it is the controller's RUN after a
-        trip, that is the right outcome, and the watchdog repeats its DAMP every
-        period.)"""
-        with self._lock:
+    def _Send(self, msg, now, wait: float | None = None) -> None:
+        """Numbers msg and publishes it, holding the shared lock throughout (so the
+        commands go out in the order of their numbers). wait (the watchdog's trip):
+        at most this long (s) for the lock; a controller process preempted while it
+        holds the lock then delays the DAMP by no more than that, and the DAMP goes
+        out anyway (numbered after the newest number seen: at worst the robot rejects
+        one of the two as an old sequence)."""
+        got = self._lock.acquire() if wait is None else self._lock.acquire(timeout=wait)
+        try:
             self._Add("sequence")
             msg.sequence = self._Get("sequence")
             msg.utime = max(int(msg.utime), self._Get("utime"))
@@ -267,11 +269,14 @@ class CommandGate:
             self._f[_F["last_time"]] = now
             self._Add("published")
             self._Add("damp_published", int(msg.mode == MODE_DAMP))
-        try:
-            self._Wire(msg.encode() if self._encode is None else self._encode(msg))
-        except Exception:
-            self._Add("errors")
-        self.last = msg
+            try:
+                self._Wire(msg.encode() if self._encode is None else self._encode(msg))
+            except Exception:
+                self._Add("errors")
+            self.last = msg
+        finally:
+            if got:
+                self._lock.release()
 
     @staticmethod
     def _Damp(msg):
@@ -333,7 +338,7 @@ class CommandGate:
             self._Add("trips")
         elif now < self._f[_F["last_time"]] + self.period:
             return self._f[_F["last_time"]] + self.period
-        self._Send(self._DampCommand(self._Get("utime")), now)
+        self._Send(self._DampCommand(self._Get("utime")), now, wait=self.LOCK_WAIT)
         return now + self.period
 
     def Summary(self) -> dict:
