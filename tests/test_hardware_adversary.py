@@ -96,7 +96,9 @@ def test_controller_survives_a_hostile_robot(attacked):
     for phase, counts in rep["commands"].items():
         assert counts["nonfinite"] == 0, (phase, counts)
     # Running before and after the attack; DAMP once the statuses stop.
-    assert rep["commands"]["valid"]["run"] > 0 and rep["commands"]["recover"]["run"] > 0
+    by_phase = rep["commands"]
+    assert by_phase.get("valid", {}).get("run", 0) > 0, by_phase
+    assert by_phase.get("recover", {}).get("run", 0) > 0, by_phase
     wire = attacked["probe"]["damp_after_last_status_ms"]
     assert wire is not None and rep["damp_after_last_status_ms"] is not None
     bound_ms = 1e3 * (m["watchdog_timeout_s"] + m["controller_period_s"])

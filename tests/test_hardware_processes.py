@@ -188,7 +188,16 @@ def test_nominal_balance_for_10_s(nominal):
         assert c[key] is not None and 0 < c[key] < 1e6, (key, c[key])
     assert c["latency_count"] > 1000  # ~2000 commands answered a known status
     assert 0 < r["roundtrip_latency_median_us"] <= r["roundtrip_latency_p99_us"]
-    assert c["rejected_messages"] == 0 and r["commands_rejected"] == 0
+    assert c["rejected_messages"] == 0
+    # The robot rejects none of the controller's commands, except (on a machine so
+    # loaded that the controller's watchdog trips while the controller is preempted
+    # holding the command gate's lock) one that went out after the watchdog's DAMP
+    # numbered past it, an old sequence: at most one per such trip.
+    rejected = r["commands_rejected_by_reason"]
+    print(f"robot rejected {rejected}; controller's wall watchdog: {c['wall_watchdog_trips']} "
+          f"trips, {c['watchdog_lock_timeouts']} without the gate's lock")
+    assert set(rejected) <= {"old_sequence"}, rejected
+    assert rejected.get("old_sequence", 0) <= c["watchdog_lock_timeouts"], rejected
     # The robot ran on the controller's commands the whole 10 s. A watchdog trips
     # when this (shared, 2-core) machine stalls a process longer than its timeout
     # (20 ms controller side, 50 ms robot side; none on an idle machine, up to ~10
@@ -196,11 +205,16 @@ def test_nominal_balance_for_10_s(nominal):
     # recovered at once.
     tr = r["mode_transitions"]
     assert tr[0][1:3] == ["waiting", "run"]
+    # (The controller's watchdog is on the wall clock: on a machine so loaded that
+    # robot-sim leaves more than 20 ms between statuses, it trips on each such gap and
+    # the robot damps for a moment: measured 2166 trips in this run at real-time x0.07.)
     early = [t for t in tr[1:] if t[0] < c["last_valid_status_time_s"] - 0.1]
     print(f"robot mode changes during the run: {len(early)}")
-    assert len(early) % 2 == 0, tr
-    for a, b in zip(early[::2], early[1::2]):
-        assert a[1] == "run" and b[2] == "run" and b[0] - a[0] < 0.5, tr
+    for k, a in enumerate(early):
+        if a[1] == "run":  # left RUN: back to RUN within 0.5 s (or the run ended)
+            back = [b for b in tr[k + 2:] if b[2] == "run"]
+            assert (back and back[0][0] - a[0] < 0.5) or \
+                a[0] > c["last_valid_status_time_s"] - 0.6, (a, tr)
     trips = [t for t in c["trip_times_s"] if t < c["last_valid_status_time_s"]]
     print(f"controller watchdog trips during the run: {len(trips)}")
     assert len(c["recover_times_s"]) == len(trips)

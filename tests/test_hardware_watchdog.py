@@ -166,6 +166,10 @@ def test_trip_is_on_time_while_the_controller_is_busy(tmp_path):
             repeats += 1
             time.sleep(0.002)
         seq, t0 = 1, time.perf_counter()
+        while time.perf_counter() < t0 + 1.2:  # a second of the robot's clock rate
+            seq += 1
+            writer.send_bytes(_status(seq, int((time.perf_counter() - t0) * 1e6)))
+            time.sleep(0.001)
         for trial in range(5):
             t_flow = time.perf_counter() + 0.05
             while time.perf_counter() < t_flow:
@@ -179,6 +183,17 @@ def test_trip_is_on_time_while_the_controller_is_busy(tmp_path):
             _burn_python(0.12)  # the statuses stop; this process is busy
             silences.append(time.perf_counter())
             gate.Publish(_run_command())  # still none: held back
+        # A robot whose clock runs at half this machine's (a rehearsal on a slow
+        # machine): the watchdog follows its clock, 20 ms of it = 40 ms of wall time.
+        u = int((time.perf_counter() - t0) * 1e6)
+        t_half = time.perf_counter()
+        while time.perf_counter() < t_half + 1.2:
+            seq += 1
+            now = time.perf_counter()
+            writer.send_bytes(_status(seq, u + int((now - t_half) * 0.5e6)))
+            time.sleep(0.001)
+        t_half_last = now
+        _burn_python(0.12)
     finally:
         dog.Stop()
     assert not dog.failure and dog.rejected == {"old_sequence": repeats - 1}
@@ -194,9 +209,15 @@ def test_trip_is_on_time_while_the_controller_is_busy(tmp_path):
         assert damp, "no DAMP"
         delays.append(damp[0] - t_last)
         assert window[-1][1] == MODE_DAMP  # the RUN asked for while tripped
-    print(f"\nlast valid status -> DAMP published, this process busy: "
+    half = [t for t, mode, _ in sent if t > t_half_last and mode == MODE_DAMP]
+    assert half, "no DAMP at half rate"
+    half_delay = half[0] - t_half_last
+    print(f"\nrobot clock at half rate: DAMP {1e3 * half_delay:.1f} ms after its last status "
+          f"(40 ms of wall time = 20 ms of its clock)")
+    assert 2 * TIMEOUT <= half_delay <= 2 * (TIMEOUT + PERIOD)
+    print(f"last valid status -> DAMP published, this process busy: "
           f"{', '.join(f'{1e3 * d:.1f}' for d in delays)} ms (bound "
           f"{1e3 * (TIMEOUT + PERIOD):g} ms); {gate.trips} trips")
     assert max(delays) <= TIMEOUT + PERIOD
     assert min(delays) >= TIMEOUT
-    assert gate.trips == 5 and gate.blocked == 5
+    assert gate.trips == 6 and gate.blocked == 5

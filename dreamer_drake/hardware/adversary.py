@@ -317,8 +317,11 @@ def main(argv=None) -> int:
                     flood_left -= 1
                     sent["flood"] += 1
         wait = max(0.0, min(next_status, t_end) - time.perf_counter())
-        try:
-            lc.handle_timeout(max(0, int(wait * 1000)))
+        try:  # everything that came (one message per call)
+            n = 0
+            while lc.handle_timeout(max(0, int(wait * 1000)) if n == 0 else 0) > 0 \
+                    and n < 2000:
+                n += 1
         except OSError:
             pass
     damp = [a for a, mode, _, ph in commands if ph == "quiet" and mode == MODE_DAMP]

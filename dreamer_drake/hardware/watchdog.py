@@ -3,7 +3,11 @@ publishes passes through.
 
 The bound: from the arrival of the last valid status to the first MODE_DAMP command
 on the wire is at most the watchdog time plus one command period, however slow the
-controller's ticks are. The controller's clock follows the robot's statuses and a
+controller's ticks are. (Times of the robot's clock: on a robot, wall time. A robot
+whose clock runs slower than this machine's, robot-sim rehearsing on a machine too
+slow for real time, is followed: the watchdog is timeout / rate of wall time, the
+rate measured from the valid statuses' stamps over the last second, at least
+MIN_RATE.) The controller's clock follows the robot's statuses and a
 tick reads statuses that may be tens of ms old when the machine is too slow for it,
 so a watchdog measured on the controller's clock trips late (when the controller has
 worked through its queue); this one does not depend on the ticks:
@@ -183,8 +187,8 @@ class StatusValidator:
 
 
 _I = dict(sequence=0, utime=1, tripped=2, trips=3, blocked=4, published=5,
-          damp_published=6, armed=7, errors=8)
-_F = dict(last_valid=0, last_time=1, trip_time=2)
+          damp_published=6, armed=7, errors=8, lock_timeouts=9)
+_F = dict(last_valid=0, last_time=1, trip_time=2, deadline=3, rate=4)
 _DELAYS = 64  # trip delays kept (a ring)
 
 
@@ -261,6 +265,8 @@ class CommandGate:
         out anyway (numbered after the newest number seen: at worst the robot rejects
         one of the two as an old sequence)."""
         got = self._lock.acquire() if wait is None else self._lock.acquire(timeout=wait)
+        if not got:
+            self._Add("lock_timeouts")  # (the watchdog's counter: one writer)
         try:
             self._Add("sequence")
             msg.sequence = self._Get("sequence")
@@ -310,9 +316,14 @@ class CommandGate:
 
     # The watchdog's side: last_valid, armed, tripped, trips and the delays have one
     # writer, the watchdog (OnValidStatus, Check); the controller only reads them.
-    def OnValidStatus(self, now: float | None = None) -> None:
+    def OnValidStatus(self, now: float | None = None, rate: float = 1.0) -> None:
+        """A valid status arrived at `now`; rate: the robot's clock against this
+        machine's (1 on a robot; less in a rehearsal on a slow machine): the watchdog
+        trips `timeout` of the robot's clock later, timeout / rate of wall time."""
         now = self._clock() if now is None else now
         self._f[_F["last_valid"]] = now
+        self._f[_F["rate"]] = rate
+        self._f[_F["deadline"]] = now + self.timeout / rate
         self._i[_I["armed"]] = 1
         if self._Get("tripped"):
             k = self._Get("trips") - 1
@@ -327,7 +338,7 @@ class CommandGate:
         if not self._Get("armed"):
             return now + self.period
         last_valid = self._f[_F["last_valid"]]
-        deadline = last_valid + self.timeout
+        deadline = self._f[_F["deadline"]]
         if not self._Get("tripped"):
             if now < deadline:
                 return deadline
@@ -342,15 +353,16 @@ class CommandGate:
         return now + self.period
 
     def Summary(self) -> dict:
-        if True:
-            d = np.asarray(self.trip_delays, float) * 1e3
-            return {"wall_watchdog_trips": self._Get("trips"),
-                    "wall_watchdog_trip_delay_max_ms": float(d.max()) if d.size else None,
-                    "wall_watchdog_trip_delays_ms": d.tolist(),
-                    "commands_blocked_by_watchdog": self._Get("blocked"),
-                    "commands_published": self._Get("published"),
-                    "damp_commands_published": self._Get("damp_published"),
-                    "command_publish_errors": self._Get("errors")}
+        d = np.asarray(self.trip_delays, float) * 1e3
+        return {"wall_watchdog_trips": self._Get("trips"),
+                "wall_watchdog_robot_clock_rate": self._f[_F["rate"]],
+                "wall_watchdog_trip_delay_max_ms": float(d.max()) if d.size else None,
+                "wall_watchdog_trip_delays_ms": d.tolist(),
+                "commands_blocked_by_watchdog": self._Get("blocked"),
+                "commands_published": self._Get("published"),
+                "damp_commands_published": self._Get("damp_published"),
+                "command_publish_errors": self._Get("errors"),
+                "watchdog_lock_timeouts": self._Get("lock_timeouts")}
 
 
 class WallWatchdog:
@@ -361,6 +373,8 @@ class WallWatchdog:
     own interpreter, so a busy controller holding its interpreter cannot delay it; it
     asks for real-time scheduling (SCHED_FIFO 10) or else nice -10, when allowed); Start(thread=True) in a
     thread of this process (tests)."""
+
+    MIN_RATE = 0.05  # the slowest robot clock the watchdog follows (a rehearsal's)
 
     def __init__(self, gate: CommandGate, validator: StatusValidator, lcm_url: str | None,
                  channel: str, clock_rate: float = 1.0, clock=time.perf_counter,
@@ -379,6 +393,7 @@ class WallWatchdog:
         self._reasons = REJECT_REASONS
         self._runner = None
         self._parent = None  # the controller's pid (the watchdog process ends with it)
+        self._marks = []  # (arrival, utime) of valid statuses, every 50 ms, the last 1 s
 
     def __getstate__(self):
         d = dict(self.__dict__)
@@ -410,7 +425,22 @@ class WallWatchdog:
             self._counts[self._reasons.index(err.reason)] += 1
             return
         self._counts[-2] += 1
-        self.gate.OnValidStatus(now)
+        self.gate.OnValidStatus(now, self._Rate(now, bytes(data)))
+
+    def _Rate(self, now: float, data: bytes) -> float:
+        """The robot's clock rate against this machine's, from the valid statuses of
+        the last second (their stamps against their arrivals), in [MIN_RATE, 1]; 1
+        until 0.2 s of statuses were seen."""
+        utime = struct.unpack_from(">q", data, 8)[0]
+        marks = self._marks
+        if not marks or now - marks[-1][0] >= 0.05:
+            marks.append((now, utime))
+            while len(marks) > 2 and now - marks[1][0] >= 1.0:
+                marks.pop(0)
+        t0, u0 = marks[0]
+        if now - t0 < 0.2:
+            return 1.0
+        return min(1.0, max(self.MIN_RATE, (utime - u0) * 1e-6 / (now - t0)))
 
     def Run(self) -> None:
         """The loop (until Stop)."""
