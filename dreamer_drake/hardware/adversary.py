@@ -287,6 +287,11 @@ def main(argv=None) -> int:
         now = time.perf_counter()
         if now >= t_end:
             break
+        if now >= t_recover and phase["now"] == "attack":
+            # The recovery and the silence last their full time from when the attack
+            # actually ended (a busy machine may have kept this loop in it longer).
+            t_quiet = now + args.recover_s
+            t_end = t_quiet + args.listen_s
         phase["now"] = ("valid" if now < t_attack else "attack" if now < t_recover else
                         "recover" if now < t_quiet else "quiet")
         if now >= next_status and now < t_quiet:
@@ -312,7 +317,9 @@ def main(argv=None) -> int:
                     forged += 1
                 # The flood, spread evenly over the phase.
                 due = int(args.flood * min(1.0, (now - t_attack) / args.attack_s))
-                while args.flood - flood_left < due:
+                burst = 0
+                while args.flood - flood_left < due and burst < 50:  # (statuses go on)
+                    burst += 1
                     lc.publish(STATUS_CHANNEL, rng.bytes(int(rng.integers(1, 600))))
                     flood_left -= 1
                     sent["flood"] += 1
