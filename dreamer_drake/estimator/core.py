@@ -12,7 +12,7 @@ from dreamer_drake.estimator.calibration import (
     accumulate_window, close_window, first_quat, heading_quat, startup_gains,
     track_yaw_bias)
 from dreamer_drake.estimator.checks import check_encoders, check_imu
-from dreamer_drake.estimator.compiled import CompiledTick
+from dreamer_drake.estimator.compiled import CompiledTick, wheel_geometry
 from dreamer_drake.estimator.config import (
     GRAVITY, EstimatorConfig, EstimatorGains, EstimatorStatus)
 from dreamer_drake.estimator.fusion import fused_velocity
@@ -95,7 +95,6 @@ class EstimatorCore:
         # or the base's plane under every wheel (support_geometry False).
         self.support = None
         if terrain is None and self.config.support_geometry:
-            from dreamer_drake.estimator.compiled import wheel_geometry
             self.support = SupportGeometry(wheel_geometry(self)[0], self.config)
         self._compiled = None
         if backend == "compiled":

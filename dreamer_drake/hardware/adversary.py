@@ -34,9 +34,10 @@ import numpy as np
 from dreamer_drake.hardware.guard import received
 from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
 from dreamer_drake.hardware.lcmtypes import (
-    MODE_DAMP, MODE_RUN, dreamer_command_t, dreamer_status_t)
+    MODE_DAMP, MODE_NAMES, MODE_RUN, dreamer_command_t, dreamer_status_t)
 from dreamer_drake.hardware.messages import (
-    COMMAND_CHANNEL, STATUS_CHANNEL, status_from_bundle)
+    COMMAND_CHANNEL, STATUS_CHANNEL, command_from_torques, status_from_bundle)
+from dreamer_drake.hardware.session import Session, load_key
 from dreamer_drake.robot.sensor_bundle import SENSOR_BUNDLE, SENSOR_BUNDLE_SIZE
 
 
@@ -128,14 +129,6 @@ def controller_main(argv=None) -> int:
     it); then it listens for
     --recover-s. It records every status (motor mode, second_source) by phase; the
     report gives what it sent and what the robot reported."""
-    import lcm as lcm_module
-    from dreamer_drake.hardware.guard import received
-    from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
-    from dreamer_drake.hardware.lcmtypes import MODE_NAMES, MODE_RUN, dreamer_command_t, \
-        dreamer_status_t
-    from dreamer_drake.hardware.messages import (
-        COMMAND_CHANNEL, STATUS_CHANNEL, command_from_torques)
-    from dreamer_drake.hardware.session import Session, load_key
     p = argparse.ArgumentParser(prog="python -m dreamer_drake.hardware.adversary "
                                 "--play controller")
     p.add_argument("--play", choices=("controller",))

@@ -56,6 +56,7 @@ watchdog it never arrived):
 from dataclasses import dataclass, field, replace
 import math
 
+import lcm as lcm_package
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
@@ -63,8 +64,9 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import MatrixGain
 
-from dreamer_drake.hardware.guard import GuardedSerializer, is_undecodable, serial_of
-from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
+from dreamer_drake.hardware.guard import (
+    GuardedSerializer, is_undecodable, received, serial_of)
+from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL, handle_drake_lcm
 from dreamer_drake.hardware.lcmtypes import (
     MODE_DAMP, MODE_OFF, MODE_RUN, dreamer_command_t, dreamer_status_t)
 from dreamer_drake.hardware.messages import (
@@ -433,7 +435,6 @@ class CommandInbox(LeafSystem):
 
     def __init__(self, lcm, channel: str, check=None, capacity: int = 10000):
         super().__init__()
-        import lcm as lcm_package
         if isinstance(lcm, str):
             if lcm.startswith("memq"):
                 raise ValueError(f"CommandInbox: {lcm!r} is a queue private to one LCM "
@@ -455,7 +456,6 @@ class CommandInbox(LeafSystem):
         self._observers.append(handler)
 
     def _OnMessage(self, channel, data) -> None:
-        from dreamer_drake.hardware.guard import received
         data = bytes(data)
         self._pending.append(received(dreamer_command_t, data, self._check))
         if len(self._pending) > self._capacity:
@@ -588,7 +588,6 @@ class SimulatedRobotLcm(Diagram):
         """Handles the LCM messages waiting, blocking up to timeout_ms for the first
         (with the command inbox: its LCM first, then the DrakeLcm's without waiting):
         the real-time loop's pump."""
-        from dreamer_drake.hardware.hardware_interface import handle_drake_lcm
         if self.inbox is None:
             return handle_drake_lcm(self.lcm, int(timeout_ms))
         return self.inbox.Pump(timeout_ms) + handle_drake_lcm(self.lcm, 0)
