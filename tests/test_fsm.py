@@ -104,7 +104,10 @@ class FsmRig:
         b.ExportInput(self.fsm.GetInputPort("estimated_state"), "estimated_state")
         if sliders:
             from dreamer_drake.scenario.meshcat_overlay import GainSliders
-            b.AddNamedSystem("gain_sliders", GainSliders(meshcat, self.fsm))
+            sliders = b.AddNamedSystem("gain_sliders", GainSliders(meshcat, self.fsm))
+            b.Connect(self.fsm.GetOutputPort("skill"), sliders.GetInputPort("skill"))
+        if meshcat is not None:
+            b.Connect(self.fsm.GetOutputPort("skill"), self.source.GetInputPort("skill"))
         self.disturbances = None
         if disturbances is not None:
             from dreamer_drake.scenario.disturbances import Disturbances
@@ -516,17 +519,17 @@ def test_every_skill_and_task_parameter_is_listed_and_set_by_name():
 
 def test_gain_slider_in_meshcat_sets_the_gain_while_running():
     """A moved Meshcat slider (GainSliders, polled every 0.1 s) sets that task parameter
-    in every skill that has the task, and nothing else."""
+    of the running skill, and nothing else."""
     from pydrake.geometry import Meshcat
     meshcat = Meshcat()
     rig = FsmRig([], meshcat=meshcat, sliders=True, initial_skill="kinesthetic")
-    assert "hand_base.kp" in meshcat.GetSliderNames(), meshcat.GetSliderNames()
     before = rig.fsm.Parameters()
     rig.AdvanceTo(0.05)
+    assert "hand_base.kp" in meshcat.GetSliderNames(), meshcat.GetSliderNames()
     slide(meshcat, "hand_base.kp", 250.0)
     rig.AdvanceTo(0.25)
     assert rig.skill().task("hand_base").kp == 250.0
     after = rig.fsm.Parameters()
     changed = {k for k in after if not np.array_equal(np.asarray(after[k], dtype=object),
                                                       np.asarray(before[k], dtype=object))}
-    assert changed == {k for k in before if k.endswith(".hand_base.kp")}, changed
+    assert changed == {"kinesthetic.hand_base.kp"}, changed

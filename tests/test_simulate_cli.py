@@ -277,7 +277,9 @@ def test_simulate_end_to_end_writes_the_metrics_json(cli_run):
                and "<= 1 mm" in l for l in out.splitlines()), out
     assert any(l.split() == ["com_error_max_m", f"{100 * metrics['com_error_max_m']:.3g}", "cm"]
                for l in out.splitlines()), out
-    assert f"wrote: metrics {files['metrics']}, plot {files['plot']}, log {files['log']}" in out
+    experiment = files["plot"].with_name("run_experiment.png")
+    assert (f"wrote: metrics {files['metrics']}, plot {files['plot']}, experiment plot "
+            f"{experiment}, log {files['log']}") in out, out
     # Not on a terminal: progress as whole lines, the last one at the end of the run.
     progress = [l for l in result.stderr.splitlines() if l.startswith("progress: ")]
     assert progress and progress[-1].startswith(
@@ -288,12 +290,14 @@ def test_simulate_end_to_end_writes_the_metrics_json(cli_run):
 def test_simulate_end_to_end_writes_the_plot(cli_run):
     from PIL import Image, ImageStat
     _, files = cli_run
-    data = files["plot"].read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
-    image = Image.open(files["plot"])
-    assert image.width >= 500 and image.height >= 500, image.size
-    std = ImageStat.Stat(image.convert("L")).stddev[0]
-    assert std > 5, f"the plot looks blank (grey-level std {std:.1f})"
+    # The main figure and the experiment's beside it.
+    for path in (files["plot"], files["plot"].with_name("run_experiment.png")):
+        data = path.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+        image = Image.open(path)
+        assert image.width >= 500 and image.height >= 500, image.size
+        std = ImageStat.Stat(image.convert("L")).stddev[0]
+        assert std > 5, f"{path} looks blank (grey-level std {std:.1f})"
 
 
 def test_simulate_end_to_end_writes_the_log(cli_run):

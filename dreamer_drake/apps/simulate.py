@@ -2,6 +2,7 @@
 
 import json
 from pathlib import Path
+import time
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -11,7 +12,7 @@ from dreamer_drake.errors import UsageError, with_suggestion
 import dreamer_drake.scenario.run as scenario_run
 from dreamer_drake.scenario.field_docs import FIELDS_MD, field_line, field_of_error
 from dreamer_drake.scenario.metrics_probe import SIGNALS
-from dreamer_drake.scenario.plots import plot_run
+from dreamer_drake.scenario.plots import experiment_plot_path, plot_experiment, plot_run
 from dreamer_drake.scenario.report import format_files, format_metrics
 from dreamer_drake.scenario.scenario import DIAGRAMS, apply_overrides, load_scenario
 
@@ -26,8 +27,13 @@ def add_arguments(parser):
     shown.add_argument("--html", metavar="PATH",
                        help="write a self-contained Meshcat replay (recorded by Meshcat: "
                             "not with --no-meshcat)")
+    parser.add_argument("--keep-open", action="store_true",
+                        help="after the run keep the Meshcat page open with the run's "
+                             "replay loaded, until Ctrl-C (not with --no-meshcat)")
     parser.add_argument("--metrics-json", metavar="PATH", help="write the metrics as JSON")
-    parser.add_argument("--plot", metavar="PATH", help="write a PNG of the main signals")
+    parser.add_argument("--plot", metavar="PATH", help="write a PNG of the main signals, and the experiment's figures "
+                             "(those of its paper counterpart) beside it as "
+                             "PATH_experiment.png")
     parser.add_argument("--log", metavar="PATH", help="write the logged signals (.npz)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scenario field, e.g. --set terrain.slope_deg=16 "
@@ -81,12 +87,15 @@ def main(args) -> int:
         scenario_run.make_skills(scenario)
     except (ValueError, KeyError) as e:
         raise field_error(f"{path}: {with_suggestion(str(e).strip(chr(34)))}") from None
+    if args.keep_open and args.no_meshcat:
+        raise UsageError("--keep-open keeps the Meshcat page open: not with --no-meshcat")
     meshcat = None
     if not args.no_meshcat:
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     result = scenario_run.run(scenario=scenario, meshcat=meshcat, duration=args.duration,
-                 realtime_rate=args.realtime, html_path=args.html)
+                 realtime_rate=args.realtime, html_path=args.html,
+                 record=args.keep_open)
     m = result.metrics
     if m["fell"]:
         print(f"The robot FELL at t = {m['fell_time_s']:.2f} s; the run stopped there.")
@@ -102,10 +111,27 @@ def main(args) -> int:
     if args.log:
         np.savez(args.log, t=result.times, torques=result.torques,
                  **{name: result.signals[k] for k, name in enumerate(SIGNALS)})
+    experiment_plot = None
     if args.plot:
         plot_run(result, scenario, args.plot)
+        experiment_plot = experiment_plot_path(args.plot)
+        plot_experiment(result, scenario, experiment_plot)
     written = format_files({"metrics": args.metrics_json, "replay": args.html,
-                            "plot": args.plot, "log": args.log})
+                            "plot": args.plot, "experiment plot": experiment_plot,
+                            "log": args.log})
     if written:
-        print(written)
+        print(written, flush=True)
+    if args.keep_open:
+        keep_open(meshcat)
     return 0
+
+
+def keep_open(meshcat):
+    """Keeps the process, and so the Meshcat page with the replay, until Ctrl-C."""
+    print(f"Meshcat keeps the run's replay at {meshcat.web_url()} until Ctrl-C",
+          flush=True)
+    try:
+        while True:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        print("stopped", flush=True)

@@ -1,4 +1,7 @@
-"""Paper-style plots of a run: CoM error, hand tracking, base motion, torques."""
+"""Plots of a run: plot_run, the main signals (CoM error, hand tracking, base motion,
+torques); plot_experiment, the figures the scenario's paper counterpart shows (the
+hand's path in its plane against the goal, the tracking error, the CoM against the
+support, the tilt). Both mark pushes, skill changes and operator events."""
 
 # The Figure API (no pyplot): no GUI backend is needed, and the importing process's
 # backend is left alone (matplotlib.use("Agg") here switched a notebook's inline
@@ -61,15 +64,7 @@ def plot_run(result, scenario, path=None) -> Figure:
     ax[4].set_ylabel("motor torque (N m)")
     ax[4].set_xlabel("time (s)")
     ax[4].legend(fontsize=6, ncol=4)
-    # Pushes shaded, skill changes as vertical lines, on every panel.
-    for push in scenario.disturbances.pushes:
-        for a in ax:
-            a.axvspan(push.start_time, push.start_time + push.duration, color="0.85", zorder=0)
-    for when, before, after, reason in getattr(result, "fsm_transitions", []):
-        for a in ax:
-            a.axvline(when, color="0.4", lw=0.8, ls=":")
-        ax[0].annotate(after, (when, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
-                       rotation=90, va="top", ha="right")
+    mark_timeline(ax, result, scenario, events=False)
     title = scenario.name or "scenario"
     if scenario.disturbances.pushes:
         title += " (pushes shaded, skill changes dotted)"
@@ -80,3 +75,138 @@ def plot_run(result, scenario, path=None) -> Figure:
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig
+
+
+def mark_timeline(axes, result, scenario, events=True):
+    """Pushes shaded, skill changes as dotted lines (named on the first panel) and, if
+    `events`, the scheduled operator events as dashed ones, on every time panel."""
+    for push in scenario.disturbances.pushes:
+        for a in axes:
+            a.axvspan(push.start_time, push.start_time + push.duration, color="0.85", zorder=0)
+    for when, before, after, reason in getattr(result, "fsm_transitions", []):
+        for a in axes:
+            a.axvline(when, color="0.4", lw=0.8, ls=":")
+        axes[0].annotate(after, (when, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                         rotation=90, va="top", ha="right")
+    if not events:
+        return
+    t_end = result.times[-1] if len(result.times) else 0.0
+    for e in scenario.events:
+        if e.time > t_end:
+            continue
+        for a in axes:
+            a.axvline(e.time, color="tab:purple", lw=0.7, ls="--", alpha=0.6)
+        axes[-1].annotate(e.kind if e.kind != "start_skill" else f"start {e.skill}",
+                          (e.time, 0.0), xycoords=("data", "axes fraction"), fontsize=6,
+                          rotation=90, va="bottom", ha="left", color="tab:purple")
+
+
+# The paper's figure each scenario counterparts.
+PAPER_FIGURES = {"hand_rectangle": "Fig. 5", "balance_tilt": "Fig. 4",
+                 "balance_tilt_no_com": "Fig. 4", "slope_7deg": "Fig. 6",
+                 "slope_16deg": "Fig. 9", "slope_max": "Fig. 9",
+                 "upper_body_compliance": "Fig. 10"}
+AXIS_NAMES = "xyz"
+
+
+def goal_plane(goal, min_span=0.01):
+    """The two axes (indices, ascending) of the plane a goal path moves in: those it
+    spans most; a goal moving along one axis only (the first side of a rectangle) is
+    shown with the vertical (z, or x when it moves along z). None when the goal moves
+    less than `min_span` (m) or is not there."""
+    finite = goal[:, np.all(np.isfinite(goal), axis=0)]
+    if finite.shape[1] < 2:
+        return None
+    span = np.ptp(finite, axis=1)
+    first, second = (int(k) for k in np.argsort(span)[::-1][:2])
+    if span[first] < min_span:
+        return None
+    if span[second] < min_span:
+        second = 2 if first != 2 else 0
+    return tuple(sorted((first, second)))
+
+
+def plot_experiment(result, scenario, path=None) -> Figure:
+    """The figures the scenario's paper counterpart shows, one panel each: the hand's
+    path in its plane against the goal (when the goal moves in a plane, the paper's
+    Fig. 5), the hand's tracking error, the CoM against the support centroid (against
+    the platform's tilt on a tilting platform), the base's tilt with the terrain's
+    slope. Saved as PNG to `path` if given."""
+    t, y, S = result.times, result.signals, SIGNAL
+    hand = y[[S["hand_x"], S["hand_y"], S["hand_z"]]]
+    goal = y[[S["hand_goal_x"], S["hand_goal_y"], S["hand_goal_z"]]]
+    hb = y[[S["hand_base_x"], S["hand_base_y"], S["hand_base_z"]]]
+    hb_goal = y[[S["hand_base_goal_x"], S["hand_base_goal_y"], S["hand_base_goal_z"]]]
+    errors = [(np.linalg.norm(a - g, axis=0), label)
+              for a, g, label in ((hand, goal, "hand - goal (world)"),
+                                  (hb, hb_goal, "hand - goal (base frame)"))]
+    errors = [(e, label) for e, label in errors if np.any(np.isfinite(e))]
+    plane = goal_plane(goal)
+    tilting = scenario.terrain.kind == "tilt"
+    fig = RunFigure(figsize=(9, 11 if plane else 9))
+    grid = fig.add_gridspec(4 if plane else 3, 1, height_ratios=([2.2] if plane else []) + [1, 1, 1])
+    row = 0
+    if plane:
+        a, b = plane
+        ax = fig.add_subplot(grid[row])
+        row += 1
+        ax.plot(100 * goal[a], 100 * goal[b], ls="--", color="k", lw=1.2, label="goal")
+        ax.plot(100 * hand[a], 100 * hand[b], color="tab:blue", lw=1.0, label="hand")
+        ax.plot(100 * hand[a][:1], 100 * hand[b][:1], "o", color="tab:blue", ms=4)
+        ax.set_xlabel(f"hand {AXIS_NAMES[a]} (cm, world)")
+        ax.set_ylabel(f"hand {AXIS_NAMES[b]} (cm, world)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"the hand in its {AXIS_NAMES[a]}{AXIS_NAMES[b]} plane "
+                     "(start: dot)", fontsize=9)
+        ax.legend(fontsize=8)
+    time_axes = [fig.add_subplot(grid[row + k]) for k in range(3)]
+    for a in time_axes[1:]:
+        a.sharex(time_axes[0])
+    ax_err, ax_com, ax_tilt = time_axes
+    for err, label in errors:
+        ax_err.plot(t, 1000 * err, label=label)
+    if errors:
+        ax_err.legend(fontsize=8)
+    else:
+        ax_err.text(0.5, 0.5, "no hand goal in this run", transform=ax_err.transAxes,
+                    ha="center", va="center", color="0.4")
+    ax_err.set_ylabel("hand tracking\nerror (mm)")
+    com_x = 100 * (y[S["com_x"]] - y[S["centroid_x"]])
+    com_y = 100 * (y[S["com_y"]] - y[S["centroid_y"]])
+    ax_com.plot(t, com_x, label="x")
+    ax_com.plot(t, com_y, label="y")
+    ax_com.plot(t, np.hypot(com_x, com_y), color="k", lw=0.8, label="distance")
+    ax_com.axhline(0.0, color="0.6", lw=0.6)
+    ax_com.set_ylabel("CoM - support\ncentroid (cm)")
+    ax_com.legend(fontsize=8, ncol=3)
+    ax_tilt.plot(t, y[S["tilt_deg"]], color="tab:red", label="base tilt")
+    if scenario.terrain.kind == "slope":
+        ax_tilt.axhline(scenario.terrain.slope_deg, color="tab:red", ls="--", lw=0.8,
+                        label=f"ramp {scenario.terrain.slope_deg:g} deg")
+    ax_tilt.set_ylabel("base tilt (deg)")
+    ax_tilt.set_xlabel("time (s)")
+    ax_tilt.legend(fontsize=8)
+    mark_timeline(time_axes, result, scenario)
+    name = scenario.name or "scenario"
+    figure = PAPER_FIGURES.get(name)
+    fig.suptitle(f"{name}: the experiment" + (f" (the paper's {figure})" if figure else ""))
+    fig.tight_layout()
+    if tilting:
+        # The paper's Fig. 4: the CoM's distance from the centroid against the tilt,
+        # inset beside the tilt panel.
+        inset = ax_tilt.inset_axes([0.72, 0.12, 0.26, 0.8])
+        inset.plot(y[S["tilt_deg"]], np.hypot(com_x, com_y), ".", ms=1.5, color="k")
+        inset.set_xlabel("tilt (deg)", fontsize=6)
+        inset.set_ylabel("CoM (cm)", fontsize=6)
+        inset.tick_params(labelsize=6)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
+
+
+def experiment_plot_path(path):
+    """Where `--plot PATH` writes the experiment's figure: beside PATH, its name
+    followed by _experiment."""
+    from pathlib import Path
+    p = Path(path)
+    return p.with_name(f"{p.stem}_experiment{p.suffix or '.png'}")

@@ -120,13 +120,23 @@ def make_skills(scenario) -> dict:
     return skills
 
 
+def scenario_skills(scenario) -> list:
+    """The skills a scenario runs (its initial skill, those its events start, those it
+    defines), in that order: the ones Meshcat offers a Start button for."""
+    names = [scenario.initial_skill]
+    names += [e.skill for e in scenario.events if e.kind == "start_skill"]
+    names += [cfg.name for cfg in scenario.skills]
+    return list(dict.fromkeys(n for n in names if n))
+
+
 def AddScenarioSystems(builder, scenario, robot, controller, model, skills, meshcat=None):
     """What a scenario adds around any robot (the simulated one, or the one behind LCM:
     same port names) and the controller system: operator events, disturbances, the
     metrics probe and the logs. Returns them by name."""
     events = builder.AddNamedSystem("operator_events", OperatorEventSource(
-        list(scenario.events), meshcat=meshcat, skills=sorted(skills)))
+        list(scenario.events), meshcat=meshcat, skills=scenario_skills(scenario)))
     builder.Connect(events.get_output_port(), controller.GetInputPort("operator_events"))
+    builder.Connect(controller.GetOutputPort("skill"), events.GetInputPort("skill"))
     disturbances = builder.AddNamedSystem("disturbances", Disturbances(
         robot.sim, scenario.disturbances))
     builder.Connect(robot.GetOutputPort("plant_state"), disturbances.GetInputPort("plant_state"))
@@ -209,7 +219,11 @@ def build(scenario, meshcat=None):
 
 
 def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0.0,
-        html_path=None) -> RunResult:
+        html_path=None, record=False) -> RunResult:
+    """Runs the scenario (for `duration` s, default the file's). With a Meshcat and
+    `record` or `html_path`: the run is recorded and, at its end, loaded into the page
+    as an animation that plays at once, the camera framing the base's whole path;
+    html_path: that page written as a self-contained HTML file."""
     diagram, parts = build(scenario, meshcat)
     context = diagram.CreateDefaultContext()
     robot = parts["robot"]
@@ -222,7 +236,8 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
     fell = SetFallMonitor(simulator, diagram, robot, parts["probe"],
                           enabled=scenario.stop_on_fall)
     T = scenario.duration if duration is None else duration
-    if meshcat is not None and html_path:
+    recording = meshcat is not None and bool(html_path or record)
+    if recording:
         parts_vis = [s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer)]
         for v in parts_vis:
             v.StartRecording()
@@ -242,12 +257,16 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
     wall = time.perf_counter() - wall0
     if shown:
         shown.finish(context.get_time())
-    if meshcat is not None and html_path:
+    if recording:
         for v in parts_vis:
             v.StopRecording()
+            v.get_mutable_recording().set_autoplay(True)
             v.PublishRecording()
-        with open(html_path, "w") as f:
-            f.write(meshcat.StaticHtml())
+        camera = diagram.GetSubsystemByName("camera_follower")
+        camera.FrameWholePath()
+        if html_path:
+            with open(html_path, "w") as f:
+                f.write(meshcat.StaticHtml())
     log = parts["signal_log"].FindLog(context)
     tlog = parts["torque_log"].FindLog(context)
     fsm = parts["controller"].GetOutputPort("fsm_state").Eval(

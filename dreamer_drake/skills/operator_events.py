@@ -46,7 +46,11 @@ class OperatorEvent:
 
 class OperatorEventSource(LeafSystem):
     """Scheduled events (and Meshcat button presses when a Meshcat is given), output
-    as the cumulative list of events that have happened."""
+    as the cumulative list of events that have happened. With a Meshcat: the fixed
+    buttons (BUTTONS) and a `Start <skill>` button per skill of `skills` but the
+    running one, which the optional input `skill` (the state machine's running skill)
+    names; on a skill change the buttons follow. The output does not depend on that
+    input (no loop through the controller)."""
 
     BUTTONS = (("Enable upper body", "enable_upper_body"), ("Enable base", "enable_base"),
                ("Emergency stop", "emergency_stop"), ("Reset", "reset"))
@@ -57,29 +61,52 @@ class OperatorEventSource(LeafSystem):
             e.Validate(f"events[{k}]")
         self._events = sorted(events, key=lambda e: e.time)
         self._meshcat = meshcat
-        self._buttons = []
+        # label -> [event, clicks seen]; the Start buttons shown are in it too.
+        self._buttons = {}
+        self._skills = list(skills)
+        self.running = None  # the skill whose Start button is hidden
         if meshcat is not None:
             for label, kind in self.BUTTONS:
-                meshcat.AddButton(label)
-                self._buttons.append((label, OperatorEvent(kind), [0]))
-            for name in skills:
-                label = f"Start {name}"
-                meshcat.AddButton(label)
-                self._buttons.append((label, OperatorEvent("start_skill", skill=name), [0]))
+                self._Add(label, OperatorEvent(kind))
+            for name in self._skills:
+                self._Add(f"Start {name}", OperatorEvent("start_skill", skill=name))
+        self._skill_in = self.DeclareAbstractInputPort("skill", AbstractValue.Make(None))
         self._pressed = self.DeclareAbstractState(AbstractValue.Make([]))
         if meshcat is not None:
             self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Poll)
-        self.DeclareAbstractOutputPort("operator_events", lambda: AbstractValue.Make([]),
-                                       self._Calc)
+        self.DeclareAbstractOutputPort(
+            "operator_events", lambda: AbstractValue.Make([]), self._Calc,
+            prerequisites_of_calc={self.time_ticket(), self.all_state_ticket()})
+
+    def _Add(self, label, event):
+        self._meshcat.AddButton(label)
+        self._buttons[label] = [event, 0]
+
+    def _Follow(self, name):
+        """Hides the running skill's Start button, shows the one it replaced."""
+        if name == self.running:
+            return
+        if self.running in self._skills:
+            self._Add(f"Start {self.running}", OperatorEvent("start_skill", skill=self.running))
+        if name in self._skills:
+            label = f"Start {name}"
+            self._meshcat.DeleteButton(label, strict=False)
+            self._buttons.pop(label, None)
+        self.running = name
 
     def _Poll(self, context, state):
         pressed = list(context.get_abstract_state(self._pressed).get_value())
-        for label, event, seen in self._buttons:
+        for label, entry in self._buttons.items():
+            event = entry[0]
             clicks = self._meshcat.GetButtonClicks(label)
-            while seen[0] < clicks:
-                seen[0] += 1
+            while entry[1] < clicks:
+                entry[1] += 1
                 pressed.append(OperatorEvent(event.kind, context.get_time(), event.skill))
         state.get_mutable_abstract_state(self._pressed).set_value(pressed)
+        if self._skill_in.HasValue(context):
+            skill = self._skill_in.Eval(context)
+            if skill is not None:
+                self._Follow(skill.name)
 
     def _Calc(self, context, output):
         t = context.get_time()
