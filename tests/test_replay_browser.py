@@ -3,7 +3,9 @@ SCENARIO --duration 0.3 --html replay.html` writes a self-contained page; headle
 Chromium opens it from a file:// URL (no server: the simulate process has exited) and
   * its scene tree holds the robot's bodies, the terrain (floor, ramp, flat board) and
     the scenario overlay (CoM, its goal, the support triangle);
-  * the recording is an animation of the run's length;
+  * the recording is an animation of the run's length, and it plays on open: its time
+    advances, past the run's length, without a click;
+  * the camera looks at the robot (its target over the base, on the flat board);
   * the robot is drawn: the screenshot is not blank, and hiding the robot changes the
     pixels where it stands; its bounding box is that of the standing robot at the
     scenario's initial pose (x = 0.5 m, on the flat board).
@@ -104,6 +106,37 @@ def test_html_replay_shows_the_robot_from_a_file_url(replay, tmp_path):
         assert abs(z0) < 0.05 and 1.0 < z1 < 2.0, f"robot box z from {z0} to {z1}"
         assert x0 < 0.5 < x1 and y0 < 0 < y1, f"robot box x {x0}..{x1}, y {y0}..{y1}"
         check_robot_is_drawn(driver, tmp_path)
+    finally:
+        if driver is not None:
+            driver.quit()
+
+
+# The animation's clock and whether it plays; the camera's target in Drake's world.
+PLAYING_JS = """
+const a = viewer.animator;
+const drake = viewer.scene_tree.children['drake'].object;
+drake.updateMatrixWorld(true);
+const t = viewer.controls.target.clone().applyMatrix4(drake.matrixWorld.clone().invert());
+return [a.mixer.time, a.playing, t.toArray()];
+"""
+
+
+@pytest.mark.browser
+def test_html_replay_plays_on_open_with_the_camera_on_the_robot(replay, tmp_path):
+    driver = None
+    try:
+        driver = start_chromium(tempfile.mkdtemp(prefix="chromium-", dir=tmp_path))
+        driver.get(replay.as_uri())
+        wait_for_paths(driver, [ROBOT_PREFIX + "base_link/"])
+        t1, playing1, target = driver.execute_script(PLAYING_JS)
+        time.sleep(1.0)
+        t2, playing2, _ = driver.execute_script(PLAYING_JS)
+        # Nothing clicked: it plays, and goes on playing past the run's length.
+        assert playing1 and playing2, (playing1, playing2)
+        assert t2 > t1 + 0.5 and t2 > DURATION, f"animation time {t1} -> {t2}"
+        # The camera on the standing robot (x = 0.5 m), 0.7 m above its base.
+        assert abs(target[0] - 0.5) < 0.05 and abs(target[1]) < 0.05, target
+        assert abs(target[2] - 0.7) < 0.05, target
     finally:
         if driver is not None:
             driver.quit()

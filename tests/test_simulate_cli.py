@@ -324,7 +324,7 @@ def test_simulate_end_to_end_writes_the_log(cli_run):
 
 def test_benchmark_experiments_writes_metrics_and_plots(tmp_path):
     """`dreamer-drake benchmark --experiments DIR` (here two scenarios, 0.3 s each, two
-    processes): per scenario a metrics JSON and a PNG plot, and a summary."""
+    processes): per scenario a metrics JSON and two PNG plots, and a summary."""
     import json
     from dreamer_drake.scenario.experiments import run_experiments
     summary = run_experiments(tmp_path, jobs=2, names=("hand_rectangle", "slope_7deg"),
@@ -332,7 +332,8 @@ def test_benchmark_experiments_writes_metrics_and_plots(tmp_path):
     for name in ("hand_rectangle", "slope_7deg"):
         m = json.loads((tmp_path / f"{name}.json").read_text())
         assert m["scenario"] == name and m["sim_time_s"] == pytest.approx(0.3, abs=0.02)
-        assert (tmp_path / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        for png in (f"{name}.png", f"{name}_experiment.png"):
+            assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
         assert summary["runs"][name]["fell"] is False
     assert json.loads((tmp_path / "summary.json").read_text())["jobs"] == 2
     with pytest.raises(ValueError, match="no scenario file"):

@@ -30,6 +30,9 @@ def add_arguments(parser):
     parser.add_argument("--keep-open", action="store_true",
                         help="after the run keep the Meshcat page open with the run's "
                              "replay loaded, until Ctrl-C (not with --no-meshcat)")
+    parser.add_argument("--wait-for-page", action="store_true",
+                        help="start the run once a browser has the Meshcat page open "
+                             "(not with --no-meshcat)")
     parser.add_argument("--metrics-json", metavar="PATH", help="write the metrics as JSON")
     parser.add_argument("--plot", metavar="PATH", help="write a PNG of the main signals, and the experiment's figures "
                              "(those of its paper counterpart) beside it as "
@@ -87,12 +90,16 @@ def main(args) -> int:
         scenario_run.make_skills(scenario)
     except (ValueError, KeyError) as e:
         raise field_error(f"{path}: {with_suggestion(str(e).strip(chr(34)))}") from None
-    if args.keep_open and args.no_meshcat:
-        raise UsageError("--keep-open keeps the Meshcat page open: not with --no-meshcat")
+    for option, wanted in (("--keep-open", args.keep_open),
+                           ("--wait-for-page", args.wait_for_page)):
+        if wanted and args.no_meshcat:
+            raise UsageError(f"{option} is about the Meshcat page: not with --no-meshcat")
     meshcat = None
     if not args.no_meshcat:
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        if args.wait_for_page:
+            wait_for_page(meshcat)
     result = scenario_run.run(scenario=scenario, meshcat=meshcat, duration=args.duration,
                  realtime_rate=args.realtime, html_path=args.html,
                  record=args.keep_open)
@@ -124,6 +131,13 @@ def main(args) -> int:
     if args.keep_open:
         keep_open(meshcat)
     return 0
+
+
+def wait_for_page(meshcat):
+    """Returns once a browser is connected to the Meshcat page."""
+    print(f"waiting for a browser at {meshcat.web_url()} ...", flush=True)
+    while meshcat.GetNumActiveConnections() == 0:
+        time.sleep(0.1)
 
 
 def keep_open(meshcat):

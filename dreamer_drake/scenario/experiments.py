@@ -1,6 +1,7 @@
 """The paper's experiments at full length: every scenario of the README's results
-table run as its file says, its metrics written as JSON and its paper-style plot as
-PNG, a summary printed. `dreamer-drake benchmark --experiments DIR [--jobs N]`.
+table run as its file says, its metrics written as JSON and its plots (the main
+signals, the experiment's figure) as PNG, a summary printed. `dreamer-drake benchmark
+--experiments DIR [--jobs N]`.
 
 Each run is a separate process (the runs share nothing; N of them at a time), so the
 wall times and real-time factors are those of one run with N - 1 others beside it:
@@ -12,7 +13,7 @@ import multiprocessing
 from pathlib import Path
 import platform
 
-from dreamer_drake.scenario.plots import plot_run
+from dreamer_drake.scenario.plots import plot_experiment, plot_run
 from dreamer_drake.scenario.run import run
 from dreamer_drake.scenario.scenario import load_scenario
 
@@ -29,7 +30,7 @@ SUMMARY = ("fell", "fell_time_s", "com_error_max_m", "hand_error_rms_m", "hand_e
 
 def run_experiment(name: str, outdir: str, duration=None) -> dict:
     """Runs diagrams/<name>.yaml (for `duration` s, default the file's), writes
-    <outdir>/<name>.json and .png; returns the metrics."""
+    <outdir>/<name>.json, .png and _experiment.png; returns the metrics."""
     scenario = load_scenario(DIAGRAMS / f"{name}.yaml")
     result = run(scenario=scenario, duration=duration, progress=False)
     out = Path(outdir)
@@ -38,6 +39,7 @@ def run_experiment(name: str, outdir: str, duration=None) -> dict:
     with open(out / f"{name}.json", "w") as f:
         json.dump(metrics, f, indent=2)
     plot_run(result, scenario, out / f"{name}.png")
+    plot_experiment(result, scenario, out / f"{name}_experiment.png")
     return metrics
 
 

@@ -27,6 +27,8 @@ from dreamer_drake.skills.skill_config import make_skill
 from dreamer_drake.system.controller_system import ControllerSystem
 
 FALL_TILT_DEG = 45.0
+# How many times the replay plays (over and over: three.js needs a number).
+REPLAY_REPETITIONS = 1_000_000
 
 
 class GroundTouchDetector:
@@ -260,7 +262,12 @@ def run(*, scenario, meshcat=None, duration=None, progress=None, realtime_rate=0
     if recording:
         for v in parts_vis:
             v.StopRecording()
-            v.get_mutable_recording().set_autoplay(True)
+            # Plays on open, and over and over (once only, it is over before the
+            # page is looked at).
+            animation = v.get_mutable_recording()
+            animation.set_autoplay(True)
+            animation.set_loop_mode(animation.LoopMode.kLoopRepeat)
+            animation.set_repetitions(REPLAY_REPETITIONS)
             v.PublishRecording()
         camera = diagram.GetSubsystemByName("camera_follower")
         camera.FrameWholePath()

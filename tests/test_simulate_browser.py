@@ -1,0 +1,166 @@
+"""`dreamer-drake simulate` in a real browser: headless Chromium on the live Meshcat page
+of a short balance_push run (a strong push early, so the base travels ~20 cm), with
+--keep-open:
+  * the run starts once the page is open (--wait-for-page);
+  * the camera went with the robot: at the end it frames the base's whole path, its
+    target over the middle of the path the base travelled (from the run's --log), not
+    over where the robot started (the camera's update from the base pose, step by
+    step: tests/test_meshcat_controls.py);
+  * the controls are the running skill's: a slider per gain of balance (not of other
+    skills: no hand_base.kp), each at balance's value (posture.kp 30, not hold's 100),
+    no Start button for the skill that runs;
+  * after the run the process stays and the page keeps the run's replay, playing.
+
+Needs the Debian packages chromium and chromium-driver; when they are missing the test
+fails, it does not skip. The browser helpers are those of tests/test_view_browser.py.
+"""
+
+import queue
+import subprocess
+import tempfile
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from dreamer_drake.controller.paper_skills import builtin_skills
+from test_view_browser import dreamer_drake_command, start_chromium
+
+
+
+
+DURATION = 2.5
+START_TIMEOUT_S = 120
+RUN_TIMEOUT_S = 600
+ARGS = ["simulate", "balance_push", "--duration", str(DURATION), "--keep-open",
+        "--wait-for-page", "--log", "run.npz",
+
+        "--set", "disturbances.pushes[0].force=[120.0, 0.0, 0.0]",
+        "--set", "disturbances.pushes[0].start_time=1.0"]
+
+# The camera's target and the base_link's origin, both in Drake's world frame (z up;
+# meshcat's three.js scene is y up, /drake holds Drake's world).
+CAMERA_AND_BASE_JS = """
+if (typeof viewer === 'undefined' || !viewer.connection ||
+    viewer.connection.readyState !== 1) return null;
+const node = viewer.scene_tree.children['drake'];
+const base = node && node.children['visualizer'] &&
+    node.children['visualizer'].children['dreamer'] &&
+    node.children['visualizer'].children['dreamer'].children['base_link'];
+if (!base) return null;
+const THREE = MeshCat.THREE;
+node.object.updateMatrixWorld(true);
+const toDrake = node.object.matrixWorld.clone().invert();
+const p = new THREE.Vector3().setFromMatrixPosition(base.object.matrixWorld).applyMatrix4(toDrake);
+const t = viewer.controls.target.clone().applyMatrix4(toDrake);
+return [t.toArray(), p.toArray()];
+"""
+
+# The page's controls: sliders with their values, buttons by name.
+CONTROLS_JS = """
+const out = {sliders: {}, buttons: []};
+for (const [name, c] of Object.entries(viewer.gui_controllers)) {
+  const v = c.getValue();
+  if (typeof v === 'number') out.sliders[name] = v; else out.buttons.push(name);
+}
+return out;
+"""
+
+ANIMATION_TIME_JS = "const a = viewer.animator; return [a.mixer.time, a.playing, a.duration];"
+
+
+class Run:
+    """The simulate process; its stdout lines are read as they come."""
+
+    def __init__(self, tmp_path):
+        self.stderr = open(tmp_path / "simulate.stderr", "w")
+        self.proc = subprocess.Popen(dreamer_drake_command() + ARGS, stdout=subprocess.PIPE,
+                                     stderr=self.stderr, text=True, cwd=tmp_path)
+        self.lines, self.stdout = queue.Queue(), []
+        threading.Thread(target=lambda: [self.lines.put(l) for l in self.proc.stdout],
+                         daemon=True).start()
+
+    def wait_for(self, prefix, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=0.05)
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            self.stdout.append(line)
+            if line.startswith(prefix):
+                return line
+        pytest.fail(f"no line '{prefix}...' from simulate (exit {self.proc.poll()}):\n"
+                    f"{''.join(self.stdout)}", pytrace=False)
+
+    def finished(self, prefix) -> bool:
+        while not self.lines.empty():
+            line = self.lines.get()
+            self.stdout.append(line)
+            if line.startswith(prefix):
+                return True
+        return False
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.stderr.close()
+
+
+@pytest.mark.browser
+def test_live_page_frames_the_robot_and_shows_the_running_skill(tmp_path):
+    # The browser first: it takes longer to start than the run to begin.
+    driver = start_chromium(tempfile.mkdtemp(prefix="chromium-", dir=tmp_path))
+    run = Run(tmp_path)
+    try:
+        url = run.wait_for("Meshcat: ", START_TIMEOUT_S).split()[1]
+        run.wait_for("waiting for a browser at ", START_TIMEOUT_S)
+        time.sleep(6.0)
+        run.stderr.flush()
+        assert "progress:" not in (tmp_path / "simulate.stderr").read_text(), \
+            "the run started before the page was open"
+        assert run.proc.poll() is None
+        driver.get(url)
+        run.wait_for("Meshcat keeps the run's replay", RUN_TIMEOUT_S)
+        deadline = time.monotonic() + 120
+        while (now := driver.execute_script(CAMERA_AND_BASE_JS)) is None:
+            assert time.monotonic() < deadline, "the page never showed the robot"
+            time.sleep(0.5)
+        target = np.array(now[0])
+        with np.load(tmp_path / "run.npz") as log:
+            base = np.array([log["base_x"], log["base_y"], log["base_z"]])
+        travel = np.ptp(base[0])
+        assert travel > 0.12, f"the push moved the base only {travel:.3f} m"
+        middle = (base.min(axis=1) + base.max(axis=1)) / 2
+        np.testing.assert_allclose(target, middle + [0.0, 0.0, 0.7], atol=0.03)
+        assert abs(target[0] - base[0, 0]) > 0.05, "the camera stayed where the robot started"
+
+        # The controls: balance's gains at balance's values, only.
+        controls = driver.execute_script(CONTROLS_JS)
+        balance = {k: v for k, v in builtin_skills()["balance"].Parameters().items()
+                   if k.endswith((".kp", ".kd"))}
+        assert set(controls["sliders"]) == set(balance), controls
+        for key, value in balance.items():
+            assert controls["sliders"][key] == pytest.approx(value, abs=0.05), key
+        assert "hand_base.kp" not in controls["sliders"]
+        assert "Emergency stop" in controls["buttons"], controls
+        assert "Start balance" not in controls["buttons"], controls
+
+        # --keep-open: the process stays, the page holds the replay and plays it.
+        t1 = driver.execute_script(ANIMATION_TIME_JS)
+        time.sleep(1.5)
+        t2 = driver.execute_script(ANIMATION_TIME_JS)
+        assert run.proc.poll() is None, "simulate exited despite --keep-open"
+        assert abs(t2[2] - DURATION) < 0.05, f"replay of {t2[2]} s"
+        assert t2[1] and t2[0] > t1[0] + 1.0, f"replay not playing: {t1} -> {t2}"
+    finally:
+        driver.quit()
+        run.stop()
