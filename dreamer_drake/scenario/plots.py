@@ -7,6 +7,7 @@ support, the tilt). Both mark pushes, skill changes and operator events."""
 # backend is left alone (matplotlib.use("Agg") here switched a notebook's inline
 # backend off).
 import io
+from pathlib import Path
 
 from matplotlib.figure import Figure
 import numpy as np
@@ -207,6 +208,5 @@ def plot_experiment(result, scenario, path=None) -> Figure:
 def experiment_plot_path(path):
     """Where `--plot PATH` writes the experiment's figure: beside PATH, its name
     followed by _experiment."""
-    from pathlib import Path
     p = Path(path)
     return p.with_name(f"{p.stem}_experiment{p.suffix or '.png'}")
