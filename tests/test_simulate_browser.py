@@ -130,17 +130,23 @@ def test_live_page_frames_the_robot_and_shows_the_running_skill(tmp_path):
         assert run.proc.poll() is None
         driver.get(url)
         run.wait_for("Meshcat keeps the run's replay", RUN_TIMEOUT_S)
-        deadline = time.monotonic() + 120
-        while (now := driver.execute_script(CAMERA_AND_BASE_JS)) is None:
-            assert time.monotonic() < deadline, "the page never showed the robot"
-            time.sleep(0.5)
-        target = np.array(now[0])
         with np.load(tmp_path / "run.npz") as log:
             base = np.array([log["base_x"], log["base_y"], log["base_z"]])
         travel = np.ptp(base[0])
         assert travel > 0.12, f"the push moved the base only {travel:.3f} m"
-        middle = (base.min(axis=1) + base.max(axis=1)) / 2
-        np.testing.assert_allclose(target, middle + [0.0, 0.0, 0.7], atol=0.03)
+        expected = (base.min(axis=1) + base.max(axis=1)) / 2 + [0.0, 0.0, 0.7]
+        # The page may still be working through the run's messages: it gets there.
+        deadline = time.monotonic() + 120
+        target = None
+        while time.monotonic() < deadline:
+            now = driver.execute_script(CAMERA_AND_BASE_JS)
+            if now is not None:
+                target = np.array(now[0])
+                if np.allclose(target, expected, atol=0.03):
+                    break
+            time.sleep(0.5)
+        assert target is not None, "the page never showed the robot"
+        np.testing.assert_allclose(target, expected, atol=0.03)
         assert abs(target[0] - base[0, 0]) > 0.05, "the camera stayed where the robot started"
 
         # The controls: balance's gains at balance's values, only.
