@@ -156,3 +156,34 @@ def test_plot_run_marks_pushes_and_skill_changes(tmp_path):
 def test_experiment_plot_path():
     assert experiment_plot_path("out/run.png") == Path("out/run_experiment.png")
     assert experiment_plot_path("run") == Path("run_experiment.png")
+
+
+def test_a_force_on_the_hand_gets_its_panel():
+    scenario = load_scenario(DIAGRAMS / "slope_7deg.yaml")
+    result = synthetic_result(hand_goal=False)
+    result.signals[SIGNAL["person_force_x"]] = 40.0 * np.clip(T - 2.0, 0.0, 1.0)
+    fig = plot_experiment(result, scenario)
+    ylabels = [a.get_ylabel() for a in fig.axes]
+    assert ylabels == ["hand tracking\nerror (mm)", "force on the\nhand (N)",
+                       "CoM - support\ncentroid (cm)", "base tilt (deg)"], ylabels
+    (line,) = fig.axes[1].get_lines()[:1]
+    assert line.get_label() == "the person's (true)"
+    assert np.max(line.get_ydata()) == pytest.approx(40.0)
+
+
+def test_only_what_happened_within_the_run_is_marked():
+    """A run shortened to 4 s of upper_body_compliance (pushes at 2.8, 6.8, 14.8 s): one
+    push shaded, the time axis ends with the log."""
+    scenario = load_scenario(DIAGRAMS / "upper_body_compliance.yaml")
+    result = synthetic_result()
+    keep = T <= 4.0
+    result.times, result.signals = T[keep], result.signals[:, keep]
+    result.torques = result.torques[:, keep]
+    experiment, main = plot_experiment(result, scenario), plot_run(result, scenario)
+    # The experiment's panels below the hand's plane; the main figure's but its tilt
+    # (a twin of the speed panel).
+    panels = experiment.axes[1:] + [a for a in main.axes if a.get_ylabel() != "base tilt (deg)"]
+    assert len(panels) == 3 + 5
+    for ax in panels:
+        assert len(ax.patches) == 1, ax.get_ylabel()
+        assert ax.get_xlim()[1] < 4.5, (ax.get_ylabel(), ax.get_xlim())

@@ -81,9 +81,14 @@ def plot_run(result, scenario, path=None) -> Figure:
 def mark_timeline(axes, result, scenario, events=True):
     """Pushes shaded, skill changes as dotted lines (named on the first panel) and, if
     `events`, the scheduled operator events as dashed ones, on every time panel."""
+    # Only what happened within the log (a shortened run keeps its time axis).
+    t_end = result.times[-1] if len(result.times) else 0.0
     for push in scenario.disturbances.pushes:
+        if push.start_time > t_end:
+            continue
         for a in axes:
-            a.axvspan(push.start_time, push.start_time + push.duration, color="0.85", zorder=0)
+            a.axvspan(push.start_time, min(t_end, push.start_time + push.duration),
+                      color="0.85", zorder=0)
     for when, before, after, reason in getattr(result, "fsm_transitions", []):
         for a in axes:
             a.axvline(when, color="0.4", lw=0.8, ls=":")
@@ -91,7 +96,6 @@ def mark_timeline(axes, result, scenario, events=True):
                          rotation=90, va="top", ha="right")
     if not events:
         return
-    t_end = result.times[-1] if len(result.times) else 0.0
     for e in scenario.events:
         if e.time > t_end:
             continue
@@ -130,9 +134,10 @@ def goal_plane(goal, min_span=0.01):
 def plot_experiment(result, scenario, path=None) -> Figure:
     """The figures the scenario's paper counterpart shows, one panel each: the hand's
     path in its plane against the goal (when the goal moves in a plane, the paper's
-    Fig. 5), the hand's tracking error, the CoM against the support centroid (against
-    the platform's tilt on a tilting platform), the base's tilt with the terrain's
-    slope. Saved as PNG to `path` if given."""
+    Fig. 5), the hand's tracking error, the force on the hand (when a person or a push
+    on it gives one), the CoM against the support centroid (against the platform's
+    tilt on a tilting platform), the base's tilt with the terrain's slope. Saved as
+    PNG to `path` if given."""
     t, y, S = result.times, result.signals, SIGNAL
     hand = y[[S["hand_x"], S["hand_y"], S["hand_z"]]]
     goal = y[[S["hand_goal_x"], S["hand_goal_y"], S["hand_goal_z"]]]
@@ -144,8 +149,19 @@ def plot_experiment(result, scenario, path=None) -> Figure:
     errors = [(e, label) for e, label in errors if np.any(np.isfinite(e))]
     plane = goal_plane(goal)
     tilting = scenario.terrain.kind == "tilt"
-    fig = RunFigure(figsize=(9, 11 if plane else 9))
-    grid = fig.add_gridspec(4 if plane else 3, 1, height_ratios=([2.2] if plane else []) + [1, 1, 1])
+    person = np.linalg.norm(y[[S["person_force_x"], S["person_force_y"], S["person_force_z"]]],
+                            axis=0)
+    estimate = np.linalg.norm(y[[S["hand_force_x"], S["hand_force_y"], S["hand_force_z"]]],
+                              axis=0)
+    # The force on the hand (the person's, the controller's estimate of it) when there
+    # is one: the kinesthetic climbs and the compliance experiment.
+    forces = [(f, label) for f, label in ((person, "the person's (true)"),
+                                          (estimate, "the controller's estimate"))
+              if np.nanmax(f, initial=0.0) > 1e-6]
+    n_time = 4 if forces else 3
+    fig = RunFigure(figsize=(9, (11 if plane else 9) + (2 if forces else 0)))
+    grid = fig.add_gridspec(n_time + (1 if plane else 0), 1,
+                            height_ratios=([2.2] if plane else []) + [1] * n_time)
     row = 0
     if plane:
         a, b = plane
@@ -160,10 +176,15 @@ def plot_experiment(result, scenario, path=None) -> Figure:
         ax.set_title(f"the hand in its {AXIS_NAMES[a]}{AXIS_NAMES[b]} plane "
                      "(start: dot)", fontsize=9)
         ax.legend(fontsize=8)
-    time_axes = [fig.add_subplot(grid[row + k]) for k in range(3)]
+    time_axes = [fig.add_subplot(grid[row + k]) for k in range(n_time)]
     for a in time_axes[1:]:
         a.sharex(time_axes[0])
-    ax_err, ax_com, ax_tilt = time_axes
+    ax_err, ax_com, ax_tilt = time_axes[0], time_axes[-2], time_axes[-1]
+    if forces:
+        for f, label in forces:
+            time_axes[1].plot(t, f, label=label)
+        time_axes[1].set_ylabel("force on the\nhand (N)")
+        time_axes[1].legend(fontsize=8)
     for err, label in errors:
         ax_err.plot(t, 1000 * err, label=label)
     if errors:
