@@ -154,6 +154,13 @@ box.applyMatrix4(drake.matrixWorld.clone().invert());
 return [box.min.toArray(), box.max.toArray()];
 """
 
+# The camera's target (the orbit's centre) in Drake's world frame.
+CAMERA_TARGET_JS = """
+const drake = viewer.scene_tree.children['drake'].object;
+drake.updateMatrixWorld(true);
+return viewer.controls.target.clone().applyMatrix4(drake.matrixWorld.clone().invert()).toArray();
+"""
+
 
 def wait_for_robot(driver, required_paths):
     """Polls the scene tree until every path fragment in `required_paths` is in some
@@ -213,6 +220,10 @@ def run_browser_check(tmp_path, view_args, terrain_paths):
         (x0, y0, z0), (x1, y1, z1) = driver.execute_script(ROBOT_BOX_JS)
         assert abs(z0) < 0.05 and 1.0 < z1 < 2.0, f"robot box z from {z0} to {z1}"
         assert x0 < 0 < x1 and y0 < 0 < y1, f"robot box x {x0}..{x1}, y {y0}..{y1}"
+        # The camera looks at the robot, 0.7 m above its base.
+        target = driver.execute_script(CAMERA_TARGET_JS)
+        assert abs(target[0]) < 0.05 and abs(target[1]) < 0.05, target
+        assert abs(target[2] - 0.7) < 0.05, target
         check_robot_is_drawn(driver, tmp_path)
         assert view.proc.poll() is None, "dreamer-drake view exited while being viewed"
     finally:

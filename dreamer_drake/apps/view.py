@@ -1,8 +1,9 @@
 """`dreamer-drake view`: the simulated Dreamer standing on a terrain, drawn in Meshcat.
 
 Nothing is simulated: the diagram (simulated plant + MeshcatVisualizer) is built, the
-robot's standing pose is set in the context and published once, and the process then
-keeps the Meshcat server alive until Ctrl-C (or until --duration seconds have passed).
+robot's standing pose is set in the context and published once with the camera on
+the robot, and the process then keeps the Meshcat server alive until Ctrl-C (or until
+--duration seconds have passed).
 """
 
 import math
@@ -15,6 +16,7 @@ from pydrake.systems.framework import DiagramBuilder
 from dreamer_drake.errors import UsageError
 from dreamer_drake.model.simulated_plant import AddSimulatedDreamer, SimulatedPlantConfig
 from dreamer_drake.model.terrain import TERRAIN_KINDS, TerrainConfig
+from dreamer_drake.scenario.meshcat_overlay import CameraFollower
 
 # The pose shown: upright torso, right elbow bent 90 deg.
 VIEW_JOINTS = {"right_j3": math.pi / 2}
@@ -46,6 +48,8 @@ def run_view(terrain_config: TerrainConfig, port: int | None = None,
     meshcat = Meshcat(port)
     diagram, context, _ = build_view_diagram(terrain_config, meshcat)
     diagram.ForcedPublish(context)
+    # The camera on the robot, as in a scenario's run.
+    meshcat.SetCameraPose(*CameraFollower.pose_for([0.0, 0.0, 0.0]))
     print(f"Meshcat: {meshcat.web_url()}", flush=True)
     deadline = None if duration is None else time.monotonic() + duration
     try:
