@@ -249,6 +249,18 @@ nb::tuple Finish(const dreamer::TickFinishConfig& config, const VecRef& q, const
                         ToNumpy(std::move(o.loads)));
 }
 
+nb::tuple RelativePointOf(const MatRef& X34_B, const VecRef& p_H, const MatRef& J_H,
+                          const MatRef& J_B, const VecRef& a_H, const VecRef& A_B,
+                          const VecRef& v) {
+  if (X34_B.rows() != 3 || X34_B.cols() != 4 || p_H.size() != 3 || J_H.rows() != 3 ||
+      J_H.cols() != v.size() || J_B.rows() != 6 || J_B.cols() != v.size() ||
+      a_H.size() != 3 || A_B.size() != 6)
+    throw nb::value_error("relative point: argument sizes do not agree");
+  dreamer::RelativePoint r = dreamer::CalcRelativePoint(X34_B, p_H, J_H, J_B, a_H, A_B, v);
+  return nb::make_tuple(ToNumpy(std::move(r.x)), ToNumpy(std::move(r.xd)),
+                        ToNumpy(std::move(r.J)), ToNumpy(std::move(r.Jdot_v)));
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -318,6 +330,10 @@ NB_MODULE(_core, m) {
         "base_enabled"_a, "upper_body_enabled"_a,
         "(tau, alphas, clipped, saturated, guarded motors, slip, loads): the guard, the "
         "traction control, the limiter, the motor switches, the clip, the wheel loads.");
+  m.def("relative_point", &RelativePointOf, "X34_B"_a, "p_H"_a, "J_H"_a, "J_B"_a, "a_H"_a,
+        "A_B"_a, "v"_a,
+        "(x, xd, J, Jdot_v) of a point relative to a body frame, in that frame "
+        "(tasks/hand_base_task.py's kinematics).");
   m.def("limit_by_priority", &Limit, "level_torques"_a, "limits"_a,
         "(tau, alphas, clipped): controller/torque_limits.py's limiter.");
 }

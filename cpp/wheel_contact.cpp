@@ -128,3 +128,29 @@ ContactRows CalcContactRows(const MatRef* X34, const MatRef* J_spatial, const Ve
 }
 
 }  // namespace dreamer
+
+namespace dreamer {
+
+RelativePoint CalcRelativePoint(const MatRef& X34_B, const VecRef& p_H, const MatRef& J_H,
+                                const MatRef& J_B, const VecRef& a_H, const VecRef& A_B,
+                                const VecRef& v) {
+  using V3 = Eigen::Vector3d;
+  const Eigen::Matrix3d R = X34_B.leftCols(3);
+  const V3 dp = p_H.head<3>() - V3(X34_B.col(3));
+  const Mat J_w = J_B.topRows(3), J_v = J_B.bottomRows(3);
+  const V3 w = J_w * v;
+  const V3 dv = J_H * v - J_v * v;
+  const V3 rel = dv - w.cross(dp);
+  const V3 alpha_b = A_B.head<3>(), a_B = A_B.tail<3>();
+  Mat S(3, 3);
+  S << 0, -dp.z(), dp.y(), dp.z(), 0, -dp.x(), -dp.y(), dp.x(), 0;
+  RelativePoint out;
+  out.x = R.transpose() * dp;
+  out.xd = R.transpose() * rel;
+  out.J = R.transpose() * (J_H - J_v + S * J_w);
+  out.Jdot_v = R.transpose() * (a_H.head<3>() - a_B - alpha_b.cross(dp) - w.cross(dv) -
+                                w.cross(rel));
+  return out;
+}
+
+}  // namespace dreamer

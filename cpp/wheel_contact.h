@@ -52,3 +52,19 @@ ContactRows CalcContactRows(const MatRef* X34, const MatRef* J_spatial, const Ve
                             const std::vector<bool>& active);
 
 }  // namespace dreamer
+
+namespace dreamer {
+
+// A point H relative to a body frame B, in B (tasks/hand_base_task.py): with
+// dp = p_H - p_B, dv = v_H - v_B and w, alpha the base's angular velocity and bias:
+//   x = R^T dp,  xd = R^T (dv - w x dp),  J = R^T (J_H - J_v + [dp]x J_w),
+//   J̇v = R^T (a_H - a_B - alpha x dp - w x dv - w x (dv - w x dp)).
+struct RelativePoint {
+  Vec x, xd, Jdot_v;
+  Mat J;
+};
+RelativePoint CalcRelativePoint(const MatRef& X34_B, const VecRef& p_H, const MatRef& J_H,
+                                const MatRef& J_B, const VecRef& a_H, const VecRef& A_B,
+                                const VecRef& v);
+
+}  // namespace dreamer

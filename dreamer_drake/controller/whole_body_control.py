@@ -192,7 +192,8 @@ class WholeBodyControl:
             dyn = dyn.WithExternalForce(estimate.tau_hand)
         tick = TickData(m, m.context, t, v, rows.kinematics,
                         np.zeros(3) if hand_force is None else hand_force,
-                        *((A, b) if self.backend == "compiled" else (None, None)))
+                        *((A, b) if self.backend == "compiled" else (None, None)),
+                        self.backend)
         result = self._Hierarchy(tick, dyn, skill, memory, None)
         if timing is not None:
             timing["hierarchy"] = time.perf_counter() - t2

@@ -9,6 +9,7 @@ accelerations of the hand point and the base origin, and of the base rotation)."
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from dreamer_drake import _core
 from dreamer_drake.tasks.task import Task, TaskKinematics
 from dreamer_drake.vec3 import cross, skew
 
@@ -25,16 +26,19 @@ class HandBaseTask(Task):
         m, ctx, v = tick.model, tick.context, tick.v
         plant, W, H = m.plant, m.world_frame, m.hand_frame
         B = m.base_body.body_frame()
-        X_WB = plant.EvalBodyPoseInWorld(ctx, m.base_body)
-        R = X_WB.rotation().matrix()
-        p_H = plant.CalcPointsPositions(ctx, H, np.zeros(3), W).reshape(3)
-        dp = p_H - X_WB.translation()
         kV = JacobianWrtVariable.kV
+        X_WB = plant.EvalBodyPoseInWorld(ctx, m.base_body)
+        p_H = plant.CalcPointsPositions(ctx, H, np.zeros(3), W).reshape(3)
         J_H = m.HandJacobian(ctx)
         J_B = plant.CalcJacobianSpatialVelocity(ctx, kV, B, np.zeros(3), W, W)  # [ω; v]
-        J_w, J_v = J_B[:3], J_B[3:]
         a_H = plant.CalcBiasTranslationalAcceleration(ctx, kV, H, np.zeros(3), W, W).reshape(3)
         A_B = plant.CalcBiasSpatialAcceleration(ctx, kV, B, np.zeros(3), W, W)
+        if tick.backend == "compiled":
+            return TaskKinematics(*_core.relative_point(
+                X_WB.GetAsMatrix34(), p_H, J_H, J_B, a_H, A_B.get_coeffs(), v))
+        R = X_WB.rotation().matrix()
+        dp = p_H - X_WB.translation()
+        J_w, J_v = J_B[:3], J_B[3:]
         alpha_b, a_B = A_B.rotational(), A_B.translational()
         w = J_w @ v
         dv = J_H @ v - J_v @ v

@@ -43,6 +43,8 @@ class TickData:
     # them already (tasks may read momentum-based quantities off them; None: not given).
     mass_matrix: np.ndarray | None = None
     bias_term: np.ndarray | None = None
+    # "compiled": a task may do its arithmetic on the compiled core; "reference": numpy.
+    backend: str = "reference"
 
 
 class Task(abc.ABC):
