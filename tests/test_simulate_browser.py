@@ -2,10 +2,11 @@
 of a short balance_push run (a strong push early, so the base travels ~20 cm), with
 --keep-open:
   * the run starts once the page is open (--wait-for-page);
-  * the camera went with the robot: at the end it frames the base's whole path, its
-    target over the middle of the path the base travelled (from the run's --log), not
-    over where the robot started (the camera's update from the base pose, step by
-    step: tests/test_meshcat_controls.py);
+  * while the robot is pushed, the camera's target stays over the robot's base as
+    the page draws it, and moves with it (the page does not draw during the run: on
+    software WebGL it would fall behind the run's messages);
+  * at the end the camera frames the base's whole path, its target over the middle of
+    the path the base travelled (from the run's --log), not where the robot started;
   * the controls are the running skill's: a slider per gain of balance (not of other
     skills: no hand_base.kp), each at balance's value (posture.kp 30, not hold's 100),
     no Start button for the skill that runs;
@@ -30,14 +31,16 @@ from test_view_browser import dreamer_drake_command, start_chromium
 
 
 
-DURATION = 2.5
+DURATION = 3.0
 START_TIMEOUT_S = 120
 RUN_TIMEOUT_S = 600
 ARGS = ["simulate", "balance_push", "--duration", str(DURATION), "--keep-open",
         "--wait-for-page", "--log", "run.npz",
-
+        # Slowed, for the page (busy a while with the robot's meshes) to see the
+        # push as it happens.
+        "--realtime", "0.08",
         "--set", "disturbances.pushes[0].force=[120.0, 0.0, 0.0]",
-        "--set", "disturbances.pushes[0].start_time=1.0"]
+        "--set", "disturbances.pushes[0].start_time=1.5"]
 
 # The camera's target and the base_link's origin, both in Drake's world frame (z up;
 # meshcat's three.js scene is y up, /drake holds Drake's world).
@@ -56,6 +59,12 @@ const p = new THREE.Vector3().setFromMatrixPosition(base.object.matrixWorld).app
 const t = viewer.controls.target.clone().applyMatrix4(toDrake);
 return [t.toArray(), p.toArray()];
 """
+
+NO_RENDER_JS = """
+viewer.drawing = viewer.render;
+viewer.render = function() { viewer.needs_render = false; };
+"""
+RENDER_JS = "viewer.render = viewer.drawing; viewer.set_dirty();"
 
 # The page's controls: sliders with their values, buttons by name.
 CONTROLS_JS = """
@@ -129,7 +138,30 @@ def test_live_page_frames_the_robot_and_shows_the_running_skill(tmp_path):
             "the run started before the page was open"
         assert run.proc.poll() is None
         driver.get(url)
-        run.wait_for("Meshcat keeps the run's replay", RUN_TIMEOUT_S)
+        # Software WebGL on a loaded machine renders a frame in seconds, and the page
+        # then falls behind the run's messages: no drawing during the run (the
+        # messages still set the scene and the camera).
+        driver.execute_script(NO_RENDER_JS)
+        samples = []  # (camera target, base) in Drake's world, while the run goes on
+        while not run.finished("Meshcat keeps the run's replay"):
+            assert run.proc.poll() is None, "".join(run.stdout)
+            now = driver.execute_script(CAMERA_AND_BASE_JS)
+            if now is not None:
+                samples.append(np.array(now))
+            time.sleep(0.2)
+        driver.execute_script(RENDER_JS)
+        assert len(samples) >= 10, f"only {len(samples)} views of the page during the run"
+        targets = np.array([t for t, _ in samples])
+        bases = np.array([b for _, b in samples])
+        # The camera moved with the base: several targets along its travel, each one
+        # over the base (within the follow threshold plus one update's travel), 0.7 m
+        # above it.
+        assert np.ptp(bases[:, 0]) > 0.08, f"the page saw the base move {np.ptp(bases[:, 0])} m"
+        assert len({round(x, 4) for x in targets[:, 0]}) >= 3, f"camera targets {targets[:, 0]}"
+        assert np.ptp(targets[:, 0]) > 0.05, f"camera target x {targets[:, 0]}"
+        gap = np.linalg.norm(targets[:, :2] - bases[:, :2], axis=1)
+        assert np.max(gap) < 0.1, f"camera target off the base by {np.max(gap):.3f} m"
+        assert np.all(np.abs(targets[:, 2] - bases[:, 2] - 0.7) < 0.05), targets[:, 2]
         with np.load(tmp_path / "run.npz") as log:
             base = np.array([log["base_x"], log["base_y"], log["base_z"]])
         travel = np.ptp(base[0])
