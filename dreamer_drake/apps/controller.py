@@ -45,6 +45,7 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from dreamer_drake.apps.scenario_arg import load_scenario_arg
 from dreamer_drake.errors import UsageError
 from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL, HardwareInterface
 from dreamer_drake.hardware.lcmtypes import MODE_RUN
@@ -58,7 +59,6 @@ from dreamer_drake.hardware.watchdog import CommandGate, StatusValidator, WallWa
 from dreamer_drake.model import ControlModel
 from dreamer_drake.scenario.loopback import hardware_config_for
 from dreamer_drake.scenario.run import make_controller, make_skills, terrain_map_for
-from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
 from dreamer_drake.skills.operator_events import OperatorEventSource
 
 
@@ -95,12 +95,7 @@ def add_arguments(parser):
 
 
 def _check(args):
-    try:
-        scenario = load_scenario(args.scenario)
-        if args.set:
-            scenario = apply_overrides(scenario, args.set)
-    except (ValueError, FileNotFoundError) as e:
-        raise UsageError(str(e)) from None
+    scenario, _ = load_scenario_arg(args.scenario, args.set)
     if scenario.state_source != "estimator":
         raise UsageError(f"{args.scenario}: state_source must be 'estimator' for a hardware "
                          f"run (only the sensors cross the link), got '{scenario.state_source}'")

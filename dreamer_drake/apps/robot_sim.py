@@ -47,6 +47,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from dreamer_drake.controller.skill import Skill
 from dreamer_drake.controller.whole_body_control import ControlStatus
+from dreamer_drake.apps.scenario_arg import load_scenario_arg
 from dreamer_drake.errors import UsageError
 from dreamer_drake.hardware.guard import received
 from dreamer_drake.hardware.hardware_interface import DEFAULT_LCM_URL
@@ -64,7 +65,6 @@ from dreamer_drake.scenario.loopback import set_standing
 from dreamer_drake.scenario.metrics import compute_metrics
 from dreamer_drake.scenario.metrics_probe import SIGNALS, AddMetricsProbe
 from dreamer_drake.scenario.run import SetFallMonitor, make_robot
-from dreamer_drake.scenario.scenario import apply_overrides, load_scenario
 
 
 def add_arguments(parser):
@@ -99,12 +99,7 @@ def add_arguments(parser):
 
 
 def _check(args):
-    try:
-        scenario = load_scenario(args.scenario)
-        if args.set:
-            scenario = apply_overrides(scenario, args.set)
-    except (ValueError, FileNotFoundError) as e:
-        raise UsageError(str(e)) from None
+    scenario, _ = load_scenario_arg(args.scenario, args.set)
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         raise UsageError(f"--duration: must be > 0 s, got {args.duration}")
     if not (args.watchdog_ms > 0 and math.isfinite(args.watchdog_ms)):

@@ -4,7 +4,7 @@ disturbances, duration, and where the robot, its hand and the terrain's features
 
 import math
 
-from dreamer_drake.apps.simulate import scenario_path
+from dreamer_drake.apps.scenario_arg import scenario_path
 from dreamer_drake.controller.paper_skills import NOMINAL_HAND_BASE
 from dreamer_drake.errors import UsageError, did_you_mean
 from dreamer_drake.scenario.run import make_skills

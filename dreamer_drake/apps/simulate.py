@@ -1,20 +1,19 @@
 """`dreamer-drake simulate SCENARIO.yaml`: runs a scenario, prints its metrics."""
 
 import json
-from pathlib import Path
 import time
 
 import numpy as np
 from pydrake.geometry import Meshcat
 
 from dreamer_drake.apps.arguments import number
-from dreamer_drake.errors import UsageError, with_suggestion
+from dreamer_drake.apps.scenario_arg import load_scenario_arg
+from dreamer_drake.errors import UsageError
 import dreamer_drake.scenario.run as scenario_run
-from dreamer_drake.scenario.field_docs import FIELDS_MD, field_line, field_of_error
 from dreamer_drake.scenario.metrics_probe import SIGNALS
 from dreamer_drake.scenario.plots import experiment_plot_path, plot_experiment, plot_run
 from dreamer_drake.scenario.report import format_files, format_metrics
-from dreamer_drake.scenario.scenario import DIAGRAMS, apply_overrides, load_scenario
+from dreamer_drake.scenario.scenario import DIAGRAMS
 
 
 def add_arguments(parser):
@@ -45,51 +44,8 @@ def add_arguments(parser):
                         help="target real-time rate (0: as fast as possible)")
 
 
-def field_error(message: str) -> UsageError:
-    """A scenario field's error, pointing to the field's line in diagrams/FIELDS.md."""
-    name = field_of_error(message)
-    found = field_line(name) if name else None
-    if found is None:
-        return UsageError(message, see=f"{_shown(FIELDS_MD)}")
-    return UsageError(message, see=f"{_shown(FIELDS_MD)} line {found[1]}")
-
-
-def _shown(path) -> str:
-    try:
-        return str(Path(path).relative_to(Path.cwd()))
-    except ValueError:
-        return str(path)
-
-
-def scenario_path(name: str) -> Path:
-    """The scenario file: `name` itself, else diagrams/<name>.yaml if that exists."""
-    path = Path(name)
-    if not path.exists() and "/" not in name:
-        candidate = DIAGRAMS / (name if name.endswith(".yaml") else f"{name}.yaml")
-        if candidate.is_file():
-            return candidate
-    return path
-
-
 def main(args) -> int:
-    path = scenario_path(args.scenario)
-    try:
-        scenario = load_scenario(path)
-    except FileNotFoundError as e:
-        raise UsageError(str(e), see="dreamer-drake scenarios") from None
-    except ValueError as e:
-        raise field_error(str(e)) from None
-    try:
-        if args.set:
-            scenario = apply_overrides(scenario, args.set)
-    except ValueError as e:
-        raise field_error(str(e)) from None
-    try:
-        # The skills (initial_skill, start_skill events, skills: section) are checked
-        # when the diagram is built; check them here, before anything runs.
-        scenario_run.make_skills(scenario)
-    except (ValueError, KeyError) as e:
-        raise field_error(f"{path}: {with_suggestion(str(e).strip(chr(34)))}") from None
+    scenario, path = load_scenario_arg(args.scenario, args.set)
     for option, wanted in (("--keep-open", args.keep_open),
                            ("--wait-for-page", args.wait_for_page)):
         if wanted and args.no_meshcat:
