@@ -65,6 +65,7 @@ _CACHE = {}
 
 
 def run(model, logs, name, backend="reference", **config):
+    config.setdefault("support_geometry", True)
     key = (name, backend, tuple(sorted(config.items())))
     if key not in _CACHE:
         bundles, truth = logs

@@ -86,8 +86,11 @@ class EstimatorConfig:
     level_start: bool = False
     # The support geometry without a map (support.py; docs/design.md, "Support
     # geometry without a map"): each wheel's normal from the base's tilt, the wheels'
-    # kinematics and the base's travel. False: the base's plane under every wheel.
-    support_geometry: bool = True
+    # kinematics and the base's travel. False (the default while its error on a
+    # drive across a ramp's foot and back, tests/test_estimator_terrain.py's, is
+    # 1.5-5.8 deg where the base's plane is within 1 deg): the base's plane under
+    # every wheel.
+    support_geometry: bool = False
     # The base within support_quiet_deg of the reference plane: all wheels on it (the
     # reference follows the base). Tilted over support_split_deg about the line
     # through two wheels, while the tilt is explained by the travel (a rise over
