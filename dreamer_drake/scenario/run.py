@@ -27,6 +27,7 @@ from dreamer_drake.skills.skill_config import make_skill
 from dreamer_drake.system.controller_system import ControllerSystem
 
 FALL_TILT_DEG = 45.0
+FALL_CHECK_PERIOD = 0.01  # s of simulated time
 # How many times the replay plays (over and over: three.js needs a number).
 REPLAY_REPETITIONS = 1_000_000
 
@@ -54,9 +55,11 @@ class GroundTouchDetector:
 
 def SetFallMonitor(simulator, diagram, robot, probe, *, enabled: bool = True) -> dict:
     """Stops the simulation when the robot falls: the base tilted over FALL_TILT_DEG or
-    a body other than the rollers touching the ground, checked every 10 ms of simulated
-    time (the probe costs a kinematics pass). Returns {"value": fell, "t": time}, filled
-    in when it happens (never, when not enabled: scenario.stop_on_fall false)."""
+    a body other than the rollers touching the ground, checked at every multiple of
+    FALL_CHECK_PERIOD of simulated time (the probe costs a kinematics pass; at those
+    times a log of the probe at the same period has computed it already). Returns
+    {"value": fell, "t": time}, filled in when it happens (never, when not enabled:
+    scenario.stop_on_fall false)."""
     fell = {"value": False, "t": None}
     if not enabled:
         return fell
@@ -65,9 +68,10 @@ def SetFallMonitor(simulator, diagram, robot, probe, *, enabled: bool = True) ->
     next_check = [0.0]
 
     def monitor(root_context):
-        if root_context.get_time() < next_check[0]:
+        t = root_context.get_time()
+        if t < next_check[0] - 1e-9:  # the steps' times are multiples of 1 ms, rounded
             return EventStatus.Succeeded()
-        next_check[0] = root_context.get_time() + 0.01
+        next_check[0] = (math.floor(t / FALL_CHECK_PERIOD + 1e-6) + 1) * FALL_CHECK_PERIOD
         y = probe.get_output_port().Eval(probe_ctx)
         if y[SIGNAL["tilt_deg"]] > FALL_TILT_DEG or touches.Check(root_context):
             fell["value"], fell["t"] = True, root_context.get_time()
