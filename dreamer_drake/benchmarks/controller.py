@@ -260,29 +260,34 @@ def plant_realtime_factor(roller_count: int, sim_seconds: float = 1.0) -> float:
 
 
 def plant_replay_wall(scenario, times, torques, sim_seconds: float) -> float:
-    """Wall time (s) of the scenario's simulated robot alone, from its initial pose,
+    """Wall time (s) of the scenario's simulated plant alone, from its initial pose,
     driven open loop by a closed-loop run's logged motor torques (times (N,), torques
     (12, N); a zero-order hold at the log period): the plant's share of that run,
-    estimated."""
-    builder = DiagramBuilder()
-    robot = builder.AddSystem(make_robot(scenario))
-    if len(times) >= 2:
-        source = builder.AddSystem(TrajectorySource(
-            PiecewisePolynomial.ZeroOrderHold(np.asarray(times), np.asarray(torques))))
-        builder.Connect(source.get_output_port(), robot.GetInputPort("motor_torques"))
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    robot_ctx = robot.GetMyMutableContextFromRoot(context)
-    if len(times) < 2:
-        robot.GetInputPort("motor_torques").FixValue(robot_ctx, np.zeros(12))
-    pose = scenario.initial_pose
-    robot.SetStanding(robot_ctx, x=pose.x, y=pose.y, yaw=math.radians(pose.yaw_deg),
-                      joints={k: math.radians(v) for k, v in pose.joints_deg.items()})
-    simulator = Simulator(diagram, context)
-    simulator.Initialize()
-    t0 = time.perf_counter()
-    simulator.AdvanceTo(sim_seconds)
-    return time.perf_counter() - t0
+    estimated. The simulated robot's Python systems that are not the plant (its sensor
+    sampler) are timed (LoopProfile) and their time left out."""
+    with LoopProfile() as profile:
+        builder = DiagramBuilder()
+        robot = builder.AddSystem(make_robot(scenario))
+        if len(times) >= 2:
+            source = builder.AddSystem(TrajectorySource(
+                PiecewisePolynomial.ZeroOrderHold(np.asarray(times), np.asarray(torques))))
+            builder.Connect(source.get_output_port(), robot.GetInputPort("motor_torques"))
+        diagram = builder.Build()
+        context = diagram.CreateDefaultContext()
+        robot_ctx = robot.GetMyMutableContextFromRoot(context)
+        if len(times) < 2:
+            robot.GetInputPort("motor_torques").FixValue(robot_ctx, np.zeros(12))
+        pose = scenario.initial_pose
+        robot.SetStanding(robot_ctx, x=pose.x, y=pose.y, yaw=math.radians(pose.yaw_deg),
+                          joints={k: math.radians(v) for k, v in pose.joints_deg.items()})
+        simulator = Simulator(diagram, context)
+        simulator.Initialize()
+        t0 = time.perf_counter()
+        for c in profile.seconds:  # the run only
+            profile.seconds[c] = 0.0
+        simulator.AdvanceTo(sim_seconds)
+        wall = time.perf_counter() - t0
+    return wall - sum(v for c, v in profile.seconds.items() if c != "plant")
 
 
 def scenario_figures(seconds: float = 2.0, meshcat: bool = True, names=None) -> dict:

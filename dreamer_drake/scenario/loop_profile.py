@@ -16,7 +16,8 @@ context copies, the C++ loggers -- is wall time minus the callbacks' sum:
 `plant_and_framework`. `shares()` splits it into `plant` and `other` with the wall time
 of the same plant stepped alone (`plant_alone_wall`, measured by the caller), so that
 `plant` is an estimate: the plant alone makes the same number of steps with the same
-contacts only approximately.
+contacts only approximately. The plant's own Python systems (the tilting platform's
+drive) are timed as `plant`.
 
 Categories (CATEGORIES): the class of the system that declared the callback names it
 (CATEGORY_OF_CLASS); a Python system not listed there goes to `other`.
@@ -33,6 +34,7 @@ CATEGORIES = ("plant", "sensors", "estimator", "fsm", "controller", "probes",
               "disturbances", "other")
 
 CATEGORY_OF_CLASS = {
+    "TiltTrajectory": "plant",  # the tilting platform's motion, part of the plant
     "SensorSampler": "sensors",
     "PlantToControlState": "sensors",  # the true state for the probes and loggers
     "TrueTerrainNormals": "probes",
@@ -57,7 +59,7 @@ class LoopProfile:
     """Exclusive wall time (s) and call counts per category; a context manager."""
 
     def __init__(self):
-        self.seconds = {c: 0.0 for c in CATEGORIES if c != "plant"}
+        self.seconds = {c: 0.0 for c in CATEGORIES}  # "plant": its Python systems
         self.seconds["deepcopy"] = 0.0
         self.calls = {c: 0 for c in self.seconds}
         self._stack = []  # per active callback: [category, time in nested callbacks]
@@ -124,14 +126,15 @@ class LoopProfile:
     def shares(self, wall: float, plant_alone_wall: float | None = None) -> dict:
         """Share of `wall` (s) per category; they sum to 1. `deepcopy` (Python deep
         copies, most of them Drake's copies of abstract state) is its own category;
-        with plant_alone_wall, what no callback took is split into `plant` (at most
-        plant_alone_wall) and `other`, else it is `plant_and_framework`."""
+        with plant_alone_wall (the plant's wall time, its Python systems included),
+        what no callback took is split into `plant` (up to plant_alone_wall with the
+        plant's Python systems) and `other`, else it is `plant_and_framework`."""
         rest = max(0.0, wall - sum(self.seconds.values()))
         out = {c: s / wall for c, s in self.seconds.items()}
         if plant_alone_wall is None:
             out["plant_and_framework"] = rest / wall
         else:
-            plant = min(rest, plant_alone_wall)
-            out["plant"] = plant / wall
+            plant = min(rest, max(0.0, plant_alone_wall - self.seconds["plant"]))
+            out["plant"] += plant / wall
             out["other"] += (rest - plant) / wall
         return out
