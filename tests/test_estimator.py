@@ -359,6 +359,7 @@ def test_in_the_controller_system(model):
     assert math.degrees(rpy(x[:4])[2]) == pytest.approx(math.degrees(0.3))
 
 
+@pytest.mark.slow  # 10 s of the plant and the estimator
 def test_heading_bias_tracked_at_standstill(model):
     """Standing still for 10 s (sensor noise and the gyro's 0.0015 rad/s bias about z
     on): the start-up window's calibration leaves a residual bias (its 0.2 s mean of

@@ -203,6 +203,7 @@ def test_with_the_force_in_the_model_the_com_gets_its_command_and_the_hand_yield
             assert np.linalg.norm(com - r.commands[0]) > 0.05
 
 
+@pytest.mark.slow  # 3.5 s of closed loop
 def test_on_the_simulated_robot_a_push_on_the_hand_is_estimated(tmp_path):
     push = [25.0, -10.0, 15.0]
     scenario = apply_overrides(Scenario(), [

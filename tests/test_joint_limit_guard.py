@@ -68,6 +68,7 @@ def runs():
     return {enabled: reach(enabled) for enabled in (False, True)}
 
 
+@pytest.mark.slow  # 3 s of closed loop
 def test_without_the_guard_the_joint_hits_its_stop(runs):
     q_max, qd_max, j, _ = runs[False]
     print(f"\nguard off: {JOINT} peak {q_max:.4f} rad (limit {j.upper:.4f}), speed "
@@ -76,6 +77,7 @@ def test_without_the_guard_the_joint_hits_its_stop(runs):
     assert qd_max > 1.5 * j.velocity_limit
 
 
+@pytest.mark.slow  # 3 s of closed loop
 def test_with_the_guard_the_joint_stays_off_its_stop_and_within_its_speed(runs):
     q_max, qd_max, j, _ = runs[True]
     print(f"\nguard on: {JOINT} peak {q_max:.4f} rad (limit {j.upper:.4f}), speed "

@@ -131,6 +131,7 @@ def test_config_errors_name_the_field(model):
         apply_overrides(Scenario(), ["joint_limits.margin=-1"]).Validate()
 
 
+@pytest.mark.slow  # 3 s of closed loop
 def test_closed_loop_the_joint_stays_off_its_stop():
     q_max, _, j, tilt_max = reach(False, ["joint_limits.enabled=true"])
     print(f"\nlevel on: {JOINT} peak {q_max:.4f} rad (limit {j.upper:.4f}); base tilt max "
