@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
+from dreamer_drake.controller.skill import Skill
+
 EVENT_KINDS = ("enable_upper_body", "disable_upper_body", "enable_base", "disable_base",
                "start_skill", "stop_skill", "emergency_stop", "reset")
 # What each kind does (skill_fsm.py; docs/skills.md lists them).
@@ -70,7 +72,9 @@ class OperatorEventSource(LeafSystem):
                 self._Add(label, OperatorEvent(kind))
             for name in self._skills:
                 self._Add(f"Start {name}", OperatorEvent("start_skill", skill=name))
-        self._skill_in = self.DeclareAbstractInputPort("skill", AbstractValue.Make(None))
+        # The model value is a Skill: AbstractValue.Make(None) fails on newer Drakes
+        # (1.58: no Value instantiation for NoneType).
+        self._skill_in = self.DeclareAbstractInputPort("skill", AbstractValue.Make(Skill("none")))
         self._pressed = self.DeclareAbstractState(AbstractValue.Make([]))
         if meshcat is not None:
             self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Poll)
