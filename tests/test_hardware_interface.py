@@ -513,7 +513,8 @@ def test_motor_server_enforces_limits_and_order():
             msg.sequence = seq
         before = r.link().rejected.get(reason, 0)
         r.seq -= 1
-        r.command(MODE_RUN, np.full(N_ACT, 5.0), status_sequence=450, edit=edit)
+        # Torques within every limit: only the sequence is wrong.
+        r.command(MODE_RUN, 0.25 * LIMITS, status_sequence=450, edit=edit)
         r.step()
         assert r.link().rejected.get(reason, 0) == before + 1, reason
         np.testing.assert_array_equal(r.torques(), LIMITS)

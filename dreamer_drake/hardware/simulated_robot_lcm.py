@@ -38,16 +38,16 @@ watchdog it never arrived):
              a new session binds (a restarted controller: its numbering afresh). Both
              raise the second_source alarm for SECOND_SOURCE_HOLD (1 s), reported in
              every status
-  order      its sequence must follow the last valid command's and its time stamp
-             must not go back or run ahead (order.py, against this robot's clock:
-             old_sequence, time_backwards, time_jump, sequence_jump); a restarted
-             controller (both restarting together for restart_samples commands) is
-             recognised
   content    names, sizes, non-finite torques, bad mode (messages.decode_command)
   limits     over_limit: a torque beyond its motor's effort limit (the model's
              RobotIndices.effort_limits) in any mode. Rejected, not clamped: a
              controller that asks for more than the motor gives is broken or not the
              controller, and clamping would apply a torque nobody computed
+  order      its sequence must follow the last valid command's and its time stamp
+             must not go back or run ahead (order.py, against this robot's clock:
+             old_sequence, time_backwards, time_jump, sequence_jump); a restarted
+             controller (both restarting together for restart_samples commands) is
+             recognised
   status     unknown_status: status_sequence newer than the newest status published,
              or below -1 (-1: computed from no status, the first ticks);
              stale_status: older than max_status_age of statuses
@@ -290,7 +290,12 @@ class CommandDecoder(LeafSystem):
                                        f"obeying {link.bound_session:x}")
                 else:  # the bound controller is gone: a new one may take over
                     rebind, base = True, OrderState()
-        if err is None and not is_undecodable(msg):
+        decoded = None
+        if err is None:
+            # Content before order: a broken torque is reported as what it is, even
+            # when it also arrives late.
+            decoded, err = self._Decode(msg)
+        if err is None:
             order, reason, restarted = check_order(base, self._order, msg.sequence,
                                                    msg.utime, t)
             if reason is not None:
@@ -300,9 +305,6 @@ class CommandDecoder(LeafSystem):
                 changes["order"] = order  # a restart candidate grows
             if restarted:
                 changes["restarts"] = link.restarts + 1
-        decoded = None
-        if err is None:
-            decoded, err = self._Decode(msg)
         if err is None:
             err = self._StatusError(context, msg)
         if err is None:
