@@ -27,7 +27,6 @@ wraps it in a LeafSystem.
 """
 
 import copy
-from dataclasses import dataclass, field
 import math
 import time
 
@@ -48,11 +47,11 @@ from dreamer_drake.controller.torque_limit_level import (
 from dreamer_drake.controller.torque_limits import limit_by_priority
 from dreamer_drake.controller.traction_control import SLIP_DEADBAND, TractionControl
 from dreamer_drake.dynamics import CalcConstrainedDynamics
-from dreamer_drake.controller.compiled_hierarchy import compiled_hierarchy
+from dreamer_drake.controller.compiled_hierarchy import compiled_hierarchy, posture_selection
 from dreamer_drake.dynamics.constrained_dynamics import BACKENDS, pinv_psd
 from dreamer_drake import _core
 from dreamer_drake.dynamics.hand_force_observer import (
-    HandForceObserver, HandForceObserverConfig, HandForceObserverState)
+    HandForceObserver, HandForceObserverConfig)
 from dreamer_drake.model.robot_indices import ACTUATED_JOINTS, WHEEL_JOINTS
 from dreamer_drake.tasks import PostureTask, TickData
 
@@ -534,7 +533,7 @@ class WholeBodyControl:
         xdd_goal = goal.acceleration(tick.t)
         kp, kv = task.kp, task.kd
         if skill.posture_law == "projection":
-            S = self._posture_selection(task)
+            S = posture_selection(task, self._nu)
             tau_pd = N_star.T @ (S.T @ (-kp * eps - kv * eps_dot))
             tau_k = J_star.T @ (Lambda @ (xdd_goal - correction)) + tau_pd
             return -kp * eps - kv * eps_dot + xdd_goal, -eps, tau_k
@@ -552,13 +551,3 @@ class WholeBodyControl:
         u = weighted_posture_command(P, P_dot, P_ddot, eps, eps_dot, xdd_goal, kp, kv,
                                      with_derivatives)
         return u, -eps, J_star.T @ (Lambda @ (u - correction))
-
-    def _posture_selection(self, task) -> np.ndarray:
-        """S (dim x 12): posture joint j -> its motor."""
-        S = np.zeros((task.dim, self._nu))
-        for i, joint in enumerate(task.joints):
-            if joint not in ACTUATED_JOINTS:
-                raise ValueError(f"task '{task.name}': joint '{joint}' has no motor; the "
-                                 "projection law needs actuated posture joints")
-            S[i, ACTUATED_JOINTS.index(joint)] = 1.0
-        return S
